@@ -41,7 +41,6 @@ def time_env(env_id: str, actions: np.ndarray, seed: int) -> dict:
     """Time ``len(actions)`` steps of the registered env, resetting whenever an episode ends."""
     env = gym.make(env_id)
     env.reset(seed=seed)
-    episode_seeds = []
     wall, cpu = time.perf_counter(), time.process_time()
     for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
@@ -49,18 +48,20 @@ def time_env(env_id: str, actions: np.ndarray, seed: int) -> dict:
             env.reset()
     result = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
     env.close()
-    result["episodes"] = len(episode_seeds)
     return result
 
 
 def time_floor(env_id: str, actions: np.ndarray, seed: int) -> dict:
-    """Replay the same episodes with only IK and physics timed (same targets, so the same trajectory)."""
+    """Replay the same episodes timing only the IK call and the 20 physics substeps.
+
+    The targets are computed exactly as the env computes them, so the trajectory is the same; the
+    observation, contact and success work of the env step is left out (untimed EE read only).
+    """
     env = gym.make(env_id).unwrapped
     robot, sim = env.robot, env.sim
     env.reset(seed=seed)
     ik_s = physics_s = 0.0
-    steps = 0
-    for action in actions:
+    for step, action in enumerate(actions, start=1):
         target = robot.ee_position + EE_STEP * np.clip(action.astype(np.float64), -1.0, 1.0)
         start = time.perf_counter()
         joints = list(robot.inverse_kinematics(target))
@@ -71,11 +72,16 @@ def time_floor(env_id: str, actions: np.ndarray, seed: int) -> dict:
         ik_s += middle - start
         physics_s += time.perf_counter() - middle
         robot.observe(env._obs)  # untimed: refreshes the EE position the next target is relative to
-        steps += 1
-        if steps % env.max_episode_steps == 0:
+        if step % env.max_episode_steps == 0:
             env.reset()
     env.close()
     return {"ik_s": ik_s, "physics_s": physics_s}
+
+
+def best_of(repeats: int, measure, *args) -> dict:
+    """Run ``measure`` ``repeats`` times and keep, per field, the smallest time (the least disturbed run)."""
+    runs = [measure(*args) for _ in range(repeats)]
+    return {key: min(run[key] for run in runs) for key in runs[0]}
 
 
 def peer_python(venv: Path) -> Path:
@@ -93,31 +99,50 @@ def time_peer(venv: Path, steps: int, seed: int) -> dict:
     env = {**os.environ, "PYTHONPATH": ""}
     out = subprocess.run(
         [str(peer_python(venv)), str(PEER_SCRIPT), "--steps", str(steps), "--seed", str(seed)],
-        check=True, capture_output=True, text=True, env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+        env=env,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     """Measure and print the comparison table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--steps", type=int, default=3000, help="steps per mode (default 3000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--peer-venv", type=Path, default=Path(".bench-venv/lanro-gym"))
+    parser.add_argument("--repeats", type=int, default=3, help="keep the best of this many runs (default 3)")
     parser.add_argument("--no-peer", action="store_true", help="skip lanro-gym")
     args = parser.parse_args()
 
-    peer = {} if args.no_peer else time_peer(args.peer_venv, args.steps, args.seed)
-    header = (f"{'mode':<11} {'ours/s':>8} {'cpu/s':>8} {'lanro-gym/s':>12} {'ratio':>6} "
-              f"{'physics/s':>10} {'IK/s':>8} {'floor/s':>8} {'overhead':>9}")
-    print(f"steps per mode: {args.steps}, random actions, resets included, one process")
+    peer_runs = (
+        []
+        if args.no_peer
+        else [time_peer(args.peer_venv, args.steps, args.seed) for _ in range(args.repeats)]
+    )
+    peer = (
+        {k: {f: min(r[k][f] for r in peer_runs) for f in peer_runs[0][k]} for k in peer_runs[0]}
+        if peer_runs
+        else {}
+    )
+    header = (
+        f"{'mode':<11} {'ours/s':>8} {'cpu/s':>8} {'lanro-gym/s':>12} {'ratio':>6} "
+        f"{'physics/s':>10} {'IK/s':>8} {'floor/s':>8} {'overhead':>9}"
+    )
+    print(
+        f"steps per mode: {args.steps}, best of {args.repeats}, random actions, resets included, one process"
+    )
     print(header)
     ratios = []
     for mode in Mode:
         env_id = paper_env_id(mode, hindsight=False)
         actions = random_actions(args.steps, args.seed)
-        ours = time_env(env_id, actions, args.seed)
-        floor = time_floor(env_id, actions, args.seed)
+        ours = best_of(args.repeats, time_env, env_id, actions, args.seed)
+        floor = best_of(args.repeats, time_floor, env_id, actions, args.seed)
         ours_rate = args.steps / ours["wall_s"]
         floor_s = floor["ik_s"] + floor["physics_s"]
         overhead = ours["wall_s"] / floor_s - 1.0
@@ -125,8 +150,9 @@ def main() -> None:
         theirs_rate = theirs["steps"] / theirs["wall_s"] if theirs else float("nan")
         ratio = ours_rate / theirs_rate
         ratios.append(ratio)
+        cpu_rate = args.steps / ours["cpu_s"]
         print(
-            f"{mode.value:<11} {ours_rate:8.0f} {args.steps / ours['cpu_s']:8.0f} {theirs_rate:12.0f} {ratio:6.2f} "
+            f"{mode.value:<11} {ours_rate:8.0f} {cpu_rate:8.0f} {theirs_rate:12.0f} {ratio:6.2f} "
             f"{args.steps / floor['physics_s']:10.0f} {args.steps / floor['ik_s']:8.0f} "
             f"{args.steps / floor_s:8.0f} {overhead:9.1%}"
         )

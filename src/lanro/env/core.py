@@ -17,6 +17,7 @@ from lanro.env.sim import Simulation
 
 EPISODE_STEPS = 50
 TASKS = ("reach",)
+OBSERVATION_BOUND = 240.0  # metres / radians / metres per second: far beyond anything physical here
 CAMERA = {"target": (-0.1, 0.0, 0.0), "distance": 1.0, "yaw": 50.0, "pitch": -35.0}
 
 
@@ -79,8 +80,12 @@ class LanroEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
-                "observation": spaces.Box(-np.inf, np.inf, shape=(self.layout.size,), dtype=np.float32),
-                "instruction": spaces.MultiDiscrete(np.full(INSTRUCTION_LENGTH, self.language.size), dtype=np.int64),
+                "observation": spaces.Box(
+                    -OBSERVATION_BOUND, OBSERVATION_BOUND, shape=(self.layout.size,), dtype=np.float32
+                ),
+                "instruction": spaces.MultiDiscrete(
+                    np.full(INSTRUCTION_LENGTH, self.language.size), dtype=np.int64
+                ),
             }
         )
         self._obs = np.zeros(self.layout.size, dtype=np.float32)
@@ -147,6 +152,7 @@ class LanroEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         self.robot.observe(self._obs)
         self._positions = self.task.observe(self._obs)
+        np.clip(self._obs, -OBSERVATION_BOUND, OBSERVATION_BOUND, out=self._obs)
         return {"observation": self._obs.copy(), "instruction": self._instruction.copy()}
 
     def _finger_contacts(self) -> set[int]:

@@ -56,7 +56,9 @@ class Language:
     def sentences(self, spec: ObjectSpec) -> tuple[str, ...]:
         """Every sentence that names ``spec``: one per verb (and per shape synonym when enabled)."""
         return tuple(
-            f"{verb} the {spec.colour.name} {word}" for verb in self.verbs for word in self.shape_words(spec.shape)
+            f"{verb} the {spec.colour.name} {word}"
+            for verb in self.verbs
+            for word in self.shape_words(spec.shape)
         )
 
     def all_sentences(self) -> tuple[str, ...]:

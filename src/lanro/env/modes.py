@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 
-class Mode(str, Enum):
+class Mode(StrEnum):
     """An instruction mode: which object properties vary between objects and appear in sentences."""
 
     DEFAULT = "default"
@@ -15,7 +15,7 @@ class Mode(str, Enum):
 
     @classmethod
     def parse(cls, value: str | Mode) -> Mode:
-        """Return the mode named by ``value`` (case-insensitive), or raise a ValueError listing the valid names."""
+        """The mode named by ``value`` (case-insensitive); a ValueError lists the valid names."""
         if isinstance(value, Mode):
             return value
         try:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 from lanro.env.modes import Mode
 
@@ -36,7 +36,7 @@ EXTRA_COLOURS: tuple[Colour, ...] = (
 )
 
 
-class ShapeKind(str, Enum):
+class ShapeKind(StrEnum):
     """The PyBullet primitive a shape is built from."""
 
     BOX = "box"

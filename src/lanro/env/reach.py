@@ -58,7 +58,9 @@ class NLReachTask:
         self.bodies: list[int] = []
         self.episode: Episode | None = None
         self.initial_positions = np.zeros((num_objects, 3))
-        self._static = np.zeros(num_objects * (self.layout.object_size - OBJECT_DYNAMIC_SIZE), dtype=np.float32)
+        self._static = np.zeros(
+            num_objects * (self.layout.object_size - OBJECT_DYNAMIC_SIZE), dtype=np.float32
+        )
 
     def _collision_shape(self, shape) -> int:
         if shape.kind is ShapeKind.BOX:
@@ -97,7 +99,10 @@ class NLReachTask:
         while True:
             xy = rng.uniform(-SPAWN_RANGE, SPAWN_RANGE, size=(self.num_objects, 2))
             gaps = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
-            if self.num_objects == 1 or gaps[np.triu_indices(self.num_objects, 1)].min() > MIN_OBJECT_DISTANCE:
+            if (
+                self.num_objects == 1
+                or gaps[np.triu_indices(self.num_objects, 1)].min() > MIN_OBJECT_DISTANCE
+            ):
                 break
         positions = np.column_stack([xy, [o.shape.half_height for o in objects]])
         return Episode(objects, goal_index, instruction, armed, verb_index), positions

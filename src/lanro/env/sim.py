@@ -73,7 +73,9 @@ class Simulation:
 
     def cylinder_shape(self, radius: float, height: float) -> int:
         """Create a cylinder collision shape (axis along z) and return its id."""
-        return pb.createCollisionShape(pb.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=self.client)
+        return pb.createCollisionShape(
+            pb.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=self.client
+        )
 
     def box_visual(self, half_extents: Sequence[float], rgba: Sequence[float]) -> int:
         """Create a coloured box visual shape and return its id."""
@@ -138,18 +140,28 @@ class Simulation:
         """All contact points involving ``body`` found by the last physics step."""
         return pb.getContactPoints(bodyA=body, physicsClientId=self.client)
 
-    def render(self, width: int, height: int, target: Sequence[float], distance: float,
-               yaw: float, pitch: float) -> np.ndarray:
+    def render(
+        self, width: int, height: int, target: Sequence[float], distance: float, yaw: float, pitch: float
+    ) -> np.ndarray:
         """Render an RGB image (H, W, 3) uint8 with the headless TinyRenderer."""
         view = pb.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=target, distance=distance, yaw=yaw, pitch=pitch, roll=0.0, upAxisIndex=2,
+            cameraTargetPosition=target,
+            distance=distance,
+            yaw=yaw,
+            pitch=pitch,
+            roll=0.0,
+            upAxisIndex=2,
             physicsClientId=self.client,
         )
         proj = pb.computeProjectionMatrixFOV(
             fov=60.0, aspect=width / height, nearVal=0.1, farVal=10.0, physicsClientId=self.client
         )
         _, _, rgba, _, _ = pb.getCameraImage(
-            width, height, viewMatrix=view, projectionMatrix=proj, renderer=pb.ER_TINY_RENDERER,
+            width,
+            height,
+            viewMatrix=view,
+            projectionMatrix=proj,
+            renderer=pb.ER_TINY_RENDERER,
             physicsClientId=self.client,
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
