@@ -34,7 +34,8 @@ def run_expert(mode: Mode, episodes: int, seed: int) -> tuple[int, int]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-demo``."""
     parser = argparse.ArgumentParser(
-        prog="lanro-demo", description="Run the scripted expert in the LANRO environment and print its success."
+        prog="lanro-demo",
+        description="Run the scripted expert in the LANRO environment and print its success.",
     )
     parser.add_argument("--episodes", type=int, default=3, help="episodes per mode (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")

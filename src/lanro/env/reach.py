@@ -58,9 +58,10 @@ class NLReachTask:
         self.bodies: list[int] = []
         self.episode: Episode | None = None
         self.initial_positions = np.zeros((num_objects, 3))
-        self._static = np.zeros(
-            num_objects * (self.layout.object_size - OBJECT_DYNAMIC_SIZE), dtype=np.float32
-        )
+        self._object_size = self.layout.object_size
+        self._offsets = [self.layout.object_offset(i) for i in range(num_objects)]
+        self._static = np.zeros((num_objects, self._object_size - OBJECT_DYNAMIC_SIZE), dtype=np.float32)
+        self._positions = np.zeros((num_objects, 3))
 
     def _collision_shape(self, shape) -> int:
         if shape.kind is ShapeKind.BOX:
@@ -119,34 +120,31 @@ class NLReachTask:
             self.bodies.append(body)
         self.initial_positions = positions
         self._static[:] = 0.0
-        static_size = self.layout.object_size - OBJECT_DYNAMIC_SIZE
         n_colours = len(self._colour_index)
         for i, spec in enumerate(episode.objects):
-            base = i * static_size
-            self._static[base + self._colour_index[spec.colour.name]] = 1.0
+            self._static[i, self._colour_index[spec.colour.name]] = 1.0
             if self.layout.shape_one_hot_size:
-                self._static[base + n_colours + self._shape_index[spec.shape.word]] = 1.0
+                self._static[i, n_colours + self._shape_index[spec.shape.word]] = 1.0
 
     def observe(self, out: np.ndarray) -> np.ndarray:
         """Write every object's block into ``out`` (the part after the robot) and return positions (n, 3)."""
-        sim, size = self.sim, self.layout.object_size
-        static_size = size - OBJECT_DYNAMIC_SIZE
-        positions = np.empty((self.num_objects, 3))
-        for i, body in enumerate(self.bodies):
-            start = self.layout.object_offset(i)
-            position, quaternion = sim.base_pose(body)
-            linear, angular = sim.base_velocity(body)
+        base_pose, base_velocity, euler = self.sim.base_pose, self.sim.base_velocity, self.sim.euler
+        positions = self._positions
+        for i, (body, start) in enumerate(zip(self.bodies, self._offsets, strict=True)):
+            position, quaternion = base_pose(body)
+            linear, angular = base_velocity(body)
             positions[i] = position
             out[start : start + 3] = position
-            out[start + 3 : start + 6] = sim.euler(quaternion)
+            out[start + 3 : start + 6] = euler(quaternion)
             out[start + 6 : start + 9] = linear
             out[start + 9 : start + 12] = angular
-            out[start + 12 : start + size] = self._static[i * static_size : (i + 1) * static_size]
-        return positions
+            out[start + OBJECT_DYNAMIC_SIZE : start + self._object_size] = self._static[i]
+        return positions.copy()
 
     def displacement(self, positions: np.ndarray) -> float:
         """L2 norm of the concatenated displacement of all objects from their initial positions."""
-        return float(np.linalg.norm(positions - self.initial_positions))
+        delta = (positions - self.initial_positions).ravel()
+        return float(np.sqrt(delta @ delta))
 
     def touched(self, finger_bodies: set[int]) -> list[int]:
         """Indices (observation order) of the objects a finger touches."""
