@@ -140,8 +140,12 @@ class LanroEnv(gym.Env):
         if self.render_mode != "rgb_array":
             gym.logger.warn("render() needs render_mode='rgb_array'; returning None")
             return None
-        width, height = self.render_size
-        return self.sim.render(width, height, **CAMERA)
+        return self.render_frame()
+
+    def render_frame(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+        """Render the scene camera headless, whatever ``render_mode`` is (used by dataset collection)."""
+        default_width, default_height = self.render_size
+        return self.sim.render(width or default_width, height or default_height, **CAMERA)
 
     def close(self) -> None:
         """Free the physics client; the env cannot be used afterwards."""

@@ -169,6 +169,28 @@ class NoisyPolicy:
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
+class MixturePolicy:
+    """Each episode follows one of several policies, chosen uniformly from the episode's seed."""
+
+    def __init__(self, policies: list[Policy], seed: int | None = None) -> None:
+        if not policies:
+            raise ValueError("a mixture needs at least one policy")
+        self.policies = policies
+        self.rng = np.random.default_rng(seed)
+        self.active: Policy = policies[0]
+
+    def reset(self, observation: Observation, seed: int | None = None) -> None:
+        """Re-seed, draw this episode's policy and reset it."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self.active = self.policies[int(self.rng.integers(len(self.policies)))]
+        self.active.reset(observation, seed=int(self.rng.integers(2**63)))
+
+    def act(self, observation: Observation) -> np.ndarray:
+        """The chosen policy's action."""
+        return self.active.act(observation)
+
+
 def make_policy(
     name: str,
     layout: ObservationLayout,
@@ -178,7 +200,10 @@ def make_policy(
     wrong_object_prob: float = 0.25,
     seed: int | None = None,
 ) -> Policy:
-    """Build a scripted policy by name: random, expert, wrong-object or noisy-expert."""
+    """Build a scripted policy by name: random, expert, wrong-object, noisy-expert or mixed.
+
+    ``mixed`` draws one of the other four for each episode.
+    """
     if name == "random":
         return RandomPolicy(seed)
     if name == "expert":
@@ -195,7 +220,11 @@ def make_policy(
             wrong_object_prob if wrong else 0.0,
             seed,
         )
+    if name == "mixed":
+        names = [n for n in POLICY_NAMES if n != "mixed" and (n != "wrong-object" or layout.num_objects > 1)]
+        parts = [make_policy(n, layout, language, noise_std, epsilon, wrong_object_prob) for n in names]
+        return MixturePolicy(parts, seed)
     raise ValueError(f"unknown policy {name!r}: choose one of {', '.join(POLICY_NAMES)}")
 
 
-POLICY_NAMES = ("random", "expert", "wrong-object", "noisy-expert")
+POLICY_NAMES = ("random", "expert", "wrong-object", "noisy-expert", "mixed")

@@ -1,0 +1,1 @@
+"""Data collection: rollouts of scripted (and later learned) policies into datasets."""

@@ -1,0 +1,286 @@
+"""Run a collection: shards of episodes rolled out by worker processes (or in-process for one worker),
+each worker with its own env; then the shards are written, in episode order, as one dataset."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import queue
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+from lanro import __version__
+from lanro.collect.config import CollectConfig, episode_seed
+from lanro.collect.rollout import rollout
+from lanro.collect.shards import load_shard, save_shard, shard_path
+from lanro.datasets.episode import EpisodeRecord
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.schema import Shapes
+from lanro.datasets.writer import DatasetWriter
+from lanro.env import LanroEnv
+from lanro.env.policies import make_policy
+
+STATE_FILE = "collect.json"
+Progress = Callable[[bool, bool], None]  # called per finished episode with (success, expert signal)
+
+
+@dataclass
+class Summary:
+    """What a collection produced, for the closing report."""
+
+    path: Path
+    fingerprint: str
+    episodes: int = 0
+    frames: int = 0
+    successes: int = 0
+    signals: int = 0
+    instructions: set[str] = field(default_factory=set)
+    seconds: float = 0.0
+    resumed_shards: int = 0
+
+    def report(self, vocabulary_instructions: int) -> str:
+        """A one-paragraph summary."""
+        rate = self.successes / max(self.episodes, 1)
+        signal_rate = self.signals / max(self.episodes, 1)
+        resumed = (
+            f" ({self.resumed_shards} shards kept from the interrupted run)" if self.resumed_shards else ""
+        )
+        return (
+            f"Collected {self.episodes} episodes ({self.frames} frames) in {self.seconds:.1f} s{resumed}: "
+            f"success rate {rate:.1%}, expert signal in {signal_rate:.1%} of episodes, "
+            f"{len(self.instructions)} of {vocabulary_instructions} instructions seen. "
+            f"Dataset {self.fingerprint} written to {self.path}"
+        )
+
+
+def partial_dir(out: Path) -> Path:
+    """Where an unfinished collection keeps its shards: next to ``out`` (same filesystem)."""
+    return out.parent / f".{out.name}.partial"
+
+
+def shard_plan(episodes: int, shard_size: int) -> list[tuple[int, int]]:
+    """(first episode, count) of every shard."""
+    return [(first, min(shard_size, episodes - first)) for first in range(0, episodes, shard_size)]
+
+
+def default_shard_size(episodes: int) -> int:
+    """Small enough to spread over workers and lose little on a crash, large enough to amortise."""
+    return max(5, min(100, -(-episodes // 16)))
+
+
+class EpisodeSource:
+    """One env and policy, rolling out episodes of a config by index."""
+
+    def __init__(self, config: CollectConfig) -> None:
+        self.config = config
+        self.env = LanroEnv(**config.env_kwargs())
+        self.policy = make_policy(config.policy, self.env.layout, self.env.language, **config.policy_kwargs())
+
+    def episode(self, index: int) -> EpisodeRecord:
+        """Episode ``index`` of the collection (its seed depends on the index alone)."""
+        return rollout(
+            self.env, self.policy, episode_seed(self.config.seed, index), camera=self.config.camera
+        )
+
+    def close(self) -> None:
+        """Free the env."""
+        self.env.close()
+
+
+def run_shard(source: EpisodeSource, directory: Path, first: int, count: int, progress: Progress) -> None:
+    """Roll out one shard and save it atomically."""
+    records = []
+    for index in range(first, first + count):
+        record = source.episode(index)
+        records.append(record)
+        progress(record.is_success, record.hindsight_step >= 0)
+    save_shard(shard_path(directory, first), records)
+
+
+def _worker(config: dict, directory: str, tasks: mp.Queue, events: mp.Queue, parent: int) -> None:
+    """Worker process: own env, shards from ``tasks`` until a sentinel or until the parent is gone."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    source = EpisodeSource(CollectConfig.from_dict(config))
+    try:
+        while os.getppid() == parent:
+            try:
+                task = tasks.get(timeout=1.0)
+            except queue.Empty:
+                continue
+            if task is None:
+                break
+            first, count = task
+            run_shard(source, Path(directory), first, count, lambda ok, sig: events.put(("episode", ok, sig)))
+            events.put(("shard", first, count))
+    except BaseException as error:  # report, then let the parent decide
+        events.put(("error", repr(error), 0))
+        raise
+    finally:
+        source.close()
+
+
+def run_shards(
+    config: CollectConfig, directory: Path, todo: list[tuple[int, int]], workers: int, progress: Progress
+) -> None:
+    """Roll out every shard in ``todo`` with ``workers`` processes (in-process for one)."""
+    if not todo:
+        return
+    if workers == 1:
+        source = EpisodeSource(config)
+        try:
+            for first, count in todo:
+                run_shard(source, directory, first, count, progress)
+        finally:
+            source.close()
+        return
+    context = mp.get_context("spawn")
+    tasks, events = context.Queue(), context.Queue()
+    for task in todo:
+        tasks.put(task)
+    processes = [
+        context.Process(
+            target=_worker, args=(config.to_dict(), str(directory), tasks, events, os.getpid()), daemon=True
+        )
+        for _ in range(min(workers, len(todo)))
+    ]
+    for _ in processes:
+        tasks.put(None)
+    for process in processes:
+        process.start()
+    remaining = len(todo)
+    try:
+        while remaining:
+            try:
+                kind, a, b = events.get(timeout=5.0)
+            except queue.Empty:
+                if not any(p.is_alive() for p in processes):
+                    raise RuntimeError(
+                        "every collection worker stopped before the shards were done"
+                    ) from None
+                continue
+            if kind == "episode":
+                progress(a, b)
+            elif kind == "shard":
+                remaining -= 1
+            else:
+                raise RuntimeError(f"a collection worker failed: {a}")
+    finally:
+        for process in processes:
+            process.join(timeout=10.0)
+            if process.is_alive():
+                process.terminate()
+
+
+def iterate_shards(directory: Path, plan: list[tuple[int, int]]) -> Iterator[EpisodeRecord]:
+    """Every episode of the collection in index order."""
+    for first, _ in plan:
+        yield from load_shard(shard_path(directory, first))
+
+
+def content_metadata(config: CollectConfig, env: LanroEnv) -> dict:
+    """The fingerprinted part of meta/lanro.json for a collected dataset."""
+    return {
+        "env_id": config.env_id,
+        "env_kwargs": config.env_kwargs(),
+        "mode": env.mode.value,
+        "num_objects": env.num_objects,
+        "vocabulary": list(env.language.vocabulary),
+        "observation_size": env.layout.size,
+        "source": {
+            "kind": "collect",
+            "policy": config.policy,
+            "policy_kwargs": config.policy_kwargs(),
+            "seed": config.seed,
+            "episodes": config.episodes,
+            "episode_seeds": "SeedSequence([seed, episode_index]).generate_state(1, uint32)",
+            "camera": config.camera,
+        },
+        "parents": [],
+    }
+
+
+def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> tuple[Path, int]:
+    """Check ``out`` and the interrupted-run directory; return (shard directory, shard size)."""
+    work = partial_dir(out)
+    if out.exists() and not overwrite:
+        raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite to replace it")
+    state_file = work / STATE_FILE
+    if work.exists() and resume and state_file.is_file():
+        state = json.loads(state_file.read_text())
+        if state["config"] != config.to_dict():
+            changed = sorted(k for k, v in config.to_dict().items() if state["config"].get(k) != v)
+            raise DatasetError(
+                f"{out}: the interrupted collection used other arguments ({', '.join(changed)}); "
+                f"rerun with the same arguments to resume, or pass --overwrite to start over"
+            )
+        return work, int(state["shard_size"])
+    if work.exists() and not (resume or overwrite):
+        raise DatasetError(
+            f"an interrupted collection for {out} exists ({work}): "
+            "pass --resume to finish it or --overwrite to start over"
+        )
+    if resume and not work.exists():
+        raise DatasetError(f"nothing to resume for {out}: no interrupted collection at {work}")
+    shutil.rmtree(work, ignore_errors=True)
+    (work / "shards").mkdir(parents=True)
+    shard_size = default_shard_size(config.episodes)
+    state_file.write_text(json.dumps({"config": config.to_dict(), "shard_size": shard_size}, indent=2))
+    return work, shard_size
+
+
+def collect(
+    config: CollectConfig,
+    out: str | Path,
+    workers: int = 1,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> Summary:
+    """Collect ``config.episodes`` episodes into a new dataset at ``out`` and return the summary."""
+    if workers < 1:
+        raise ValueError(f"workers={workers}: use at least one worker")
+    out = Path(out)
+    start = time.perf_counter()
+    work, shard_size = prepare(out, config, resume, overwrite)
+    shards = work / "shards"
+    for stale in out.parent.glob(f".{out.name}.writing-*"):  # a finalisation killed half-way
+        shutil.rmtree(stale, ignore_errors=True)
+    plan = shard_plan(config.episodes, shard_size)
+    todo = [(first, count) for first, count in plan if not shard_path(shards, first).exists()]
+    summary = Summary(path=out, fingerprint="", resumed_shards=len(plan) - len(todo))
+    run_shards(config, shards, todo, workers, progress or (lambda ok, sig: None))
+
+    probe = LanroEnv(**config.env_kwargs())
+    shapes = Shapes(
+        state=probe.layout.size,
+        action=probe.action_space.shape[0],
+        images=((config.camera, config.camera_height, config.camera_width),) if config.camera else (),
+    )
+    metadata = {
+        "content": content_metadata(config, probe),
+        "created": {
+            "tool": f"lanro {__version__}",
+            "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
+            "command": "lanro-collect",
+            "config": config.to_dict(),
+        },
+    }
+    probe.close()
+    with DatasetWriter(out, shapes, metadata, overwrite=overwrite) as writer:
+        for record in iterate_shards(shards, plan):
+            writer.add(record)
+            summary.episodes += 1
+            summary.frames += record.length
+            summary.successes += record.is_success
+            summary.signals += record.hindsight_step >= 0
+            summary.instructions.add(record.instruction)
+        writer.close()
+    shutil.rmtree(work, ignore_errors=True)
+    summary.fingerprint = json.loads((out / "meta" / "lanro.json").read_text())["fingerprint"]
+    summary.seconds = time.perf_counter() - start
+    return summary

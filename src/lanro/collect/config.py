@@ -1,0 +1,77 @@
+"""What a collection is: every argument that decides the dataset's content, and the episode seeds."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from lanro.env.modes import Mode
+from lanro.env.policies import POLICY_NAMES
+from lanro.env.registration import paper_env_id
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """The content-defining arguments of ``lanro-collect`` (workers and paths are not among them)."""
+
+    mode: str = "default"
+    episodes: int = 100
+    policy: str = "noisy-expert"
+    seed: int = 0
+    noise_std: float = 0.1
+    epsilon: float = 0.05
+    wrong_object_prob: float = 0.25
+    hindsight_prob: float = 0.0
+    num_objects: int = 2
+    camera: str | None = None
+    camera_height: int = 96
+    camera_width: int = 96
+
+    def __post_init__(self) -> None:
+        Mode.parse(self.mode)
+        if self.policy not in POLICY_NAMES:
+            raise ValueError(f"unknown policy {self.policy!r}: choose one of {', '.join(POLICY_NAMES)}")
+        if self.episodes < 1:
+            raise ValueError(f"episodes={self.episodes}: collect at least one episode")
+        if not 0.0 <= self.hindsight_prob <= 1.0:
+            raise ValueError(f"hindsight_prob={self.hindsight_prob} is not a probability in [0, 1]")
+        if self.camera is not None and not self.camera.isidentifier():
+            raise ValueError(f"camera name {self.camera!r} must be a plain identifier such as 'front'")
+
+    @property
+    def env_id(self) -> str:
+        """The paper's id of the mode (``HI`` when the expert signal is recorded)."""
+        return paper_env_id(Mode.parse(self.mode), hindsight=self.hindsight_prob > 0)
+
+    def env_kwargs(self) -> dict:
+        """Keyword arguments that build the collection env with ``LanroEnv(**kwargs)``."""
+        return {
+            "mode": Mode.parse(self.mode).value,
+            "num_objects": self.num_objects,
+            "hindsight_prob": self.hindsight_prob,
+            "render_width": self.camera_width,
+            "render_height": self.camera_height,
+        }
+
+    def policy_kwargs(self) -> dict:
+        """Keyword arguments of the scripted policy."""
+        return {
+            "noise_std": self.noise_std,
+            "epsilon": self.epsilon,
+            "wrong_object_prob": self.wrong_object_prob,
+        }
+
+    def to_dict(self) -> dict:
+        """All fields, JSON-ready."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> CollectConfig:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**payload)
+
+
+def episode_seed(base_seed: int, index: int) -> int:
+    """Seed of episode ``index``: a function of the base seed and the index only, never of workers."""
+    return int(np.random.SeedSequence([base_seed, index]).generate_state(1, np.uint32)[0])
