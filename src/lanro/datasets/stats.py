@@ -31,6 +31,7 @@ class RunningStats:
             raw = flat
         else:
             values = values.reshape(len(values), -1)
+            raw = values
             flat = values.astype(np.float64)
         n = len(values)
         chunk_sum, chunk_sq = flat.sum(axis=0), np.square(flat).sum(axis=0)

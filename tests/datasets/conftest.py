@@ -1,0 +1,28 @@
+"""Small real datasets collected once per test session."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from lanro.collect.collector import collect
+from lanro.collect.config import CollectConfig
+
+SMALL = CollectConfig(mode="colorshape", episodes=12, policy="mixed", seed=3, hindsight_prob=1.0)
+
+
+@pytest.fixture(scope="session")
+def hf_offline(tmp_path_factory) -> None:
+    """LeRobot and Hugging Face libraries run offline with a throw-away cache."""
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ["HF_HOME"] = str(tmp_path_factory.mktemp("hf-home"))
+
+
+@pytest.fixture(scope="session")
+def small_dataset(tmp_path_factory) -> Path:
+    """A 12-episode ColorShape dataset with every expert signal recorded."""
+    out = tmp_path_factory.mktemp("data") / "cs-small"
+    collect(SMALL, out)
+    return out
