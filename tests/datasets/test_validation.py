@@ -47,7 +47,7 @@ def test_version_mismatch(copy):
     info = json.loads((copy / "meta/info.json").read_text())
     info["codebase_version"] = "v2.1"
     (copy / "meta/info.json").write_text(json.dumps(info))
-    with pytest.raises(DatasetError, match="codebase_version 'v2.1'"):
+    with pytest.raises(DatasetError, match=r"codebase_version 'v2\.1'"):
         LanroDataset(copy)
 
 
@@ -61,7 +61,7 @@ def test_frame_count_mismatch(copy):
 
 def test_garbled_json(copy):
     (copy / "meta/lanro.json").write_text("{not json")
-    with pytest.raises(DatasetError, match="lanro.json is not readable JSON"):
+    with pytest.raises(DatasetError, match=r"lanro\.json is not readable JSON"):
         LanroDataset(copy)
 
 
