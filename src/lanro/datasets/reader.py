@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lanro.datasets import schema as s
-from lanro.datasets.columns import columns_record
+from lanro.datasets.columns import columns_record, decode_png
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
@@ -176,8 +176,11 @@ class LanroDataset:
         """(num_episodes + 1,) frame offsets: episode i spans frames [bounds[i], bounds[i + 1])."""
         return np.concatenate([[0], np.cumsum(self.episodes["length"])]).astype(np.int64)
 
-    def episode(self, index: int) -> EpisodeRecord:
-        """Episode ``index`` (negative counts from the end) as an :class:`EpisodeRecord`."""
+    def episode(self, index: int, images: bool = False) -> EpisodeRecord:
+        """Episode ``index`` (negative counts from the end) as an :class:`EpisodeRecord`.
+
+        Camera frames are decoded only with ``images=True``.
+        """
         if not -self.num_episodes <= index < self.num_episodes:
             raise IndexError(f"episode {index} out of range: {self.path} has {self.num_episodes} episodes")
         index %= self.num_episodes

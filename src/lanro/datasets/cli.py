@@ -1,0 +1,238 @@
+"""``lanro-data``: list, inspect, validate, export and merge the datasets of a shared data root."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections import Counter
+from pathlib import Path
+
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+
+ROOT_VARIABLE = "LANRO_DATA_ROOT"
+DEFAULT_ROOT = "data"
+
+
+def data_root(option: str | None) -> Path:
+    """The shared data root: ``--root``, else ``$LANRO_DATA_ROOT``, else ``./data``."""
+    return Path(option or os.environ.get(ROOT_VARIABLE) or DEFAULT_ROOT)
+
+
+def resolve(name_or_path: str, root: Path) -> Path:
+    """A dataset given by path, or by its name under the data root."""
+    path = Path(name_or_path)
+    if path.is_dir():
+        return path
+    candidate = root / name_or_path
+    if candidate.is_dir():
+        return candidate
+    raise DatasetError(
+        f"no dataset {name_or_path!r}: not a directory, and not a name under the data root {root}"
+    )
+
+
+def scan(root: Path) -> list[LanroDataset]:
+    """Every valid dataset directly under ``root`` (damaged ones are reported on stderr)."""
+    found = []
+    for path in (
+        sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+        if root.is_dir()
+        else []
+    ):
+        if not (path / "meta" / "lanro.json").is_file():
+            continue
+        try:
+            found.append(LanroDataset(path))
+        except DatasetError as error:
+            print(f"lanro-data: skipping {path}: {error}", file=sys.stderr)
+    return found
+
+
+def lineage(dataset: LanroDataset, by_fingerprint: dict[str, str]) -> str:
+    """How a dataset came about, naming its parents found in the same root."""
+    source = dataset.content.get("source", {})
+    parents = dataset.content.get("parents", [])
+    if not parents:
+        return f"collected ({source.get('policy', '?')}, seed {source.get('seed', '?')})"
+    names = [
+        by_fingerprint.get(p["fingerprint"], f"{p['name']} [{p['fingerprint']}, not here]") for p in parents
+    ]
+    return f"{source.get('kind', 'derived')} of {', '.join(names)}"
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """Print the datasets under the data root with their lineage."""
+    root = data_root(args.root)
+    datasets = scan(root)
+    if not datasets:
+        print(f"no datasets under {root} (set --root or ${ROOT_VARIABLE})")
+        return 0
+    by_fingerprint = {d.fingerprint: d.name for d in datasets}
+    print(
+        f"{'name':<24} {'mode':<11} {'episodes':>8} {'frames':>9} {'success':>8} {'fingerprint':<17} lineage"
+    )
+    for d in datasets:
+        success = d.episodes["success"].mean()
+        print(
+            f"{d.name:<24} {d.content['mode']:<11} {d.num_episodes:>8} {d.num_frames:>9} {success:>8.1%} "
+            f"{d.fingerprint:<17} {lineage(d, by_fingerprint)}"
+        )
+    return 0
+
+
+def summary(dataset: LanroDataset) -> dict:
+    """The facts ``info`` prints."""
+    facts = dataset.episodes
+    task_index = dataset.column("task_index")[dataset.episode_bounds[:-1]]
+    histogram = Counter(dataset.tasks[int(i)] for i in task_index)
+    return {
+        "path": str(dataset.path),
+        "fingerprint": dataset.fingerprint,
+        "env_id": dataset.content.get("env_id"),
+        "mode": dataset.content.get("mode"),
+        "source": dataset.content.get("source"),
+        "parents": dataset.content.get("parents", []),
+        "episodes": dataset.num_episodes,
+        "frames": dataset.num_frames,
+        "success_rate": float(facts["success"].mean()),
+        "expert_signal_rate": float((facts["hindsight_step"] >= 0).mean()),
+        "wrong_contact_rate": float((facts["wrong_contact_step"] >= 0).mean()),
+        "cameras": [name for name, _, _ in dataset.shapes.images],
+        "vocabulary": dataset.vocabulary,
+        "instructions": dict(sorted(histogram.items(), key=lambda kv: (-kv[1], kv[0]))),
+    }
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print a dataset's summary and instruction histogram."""
+    info = summary(LanroDataset(resolve(args.dataset, data_root(args.root))))
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{info['path']}  [{info['fingerprint']}]")
+    print(f"  environment  {info['env_id']} (mode {info['mode']})")
+    print(f"  source       {json.dumps(info['source'])}")
+    if info["parents"]:
+        print(
+            f"  parents      {', '.join(p['name'] + ' [' + p['fingerprint'] + ']' for p in info['parents'])}"
+        )
+    print(f"  episodes     {info['episodes']}  frames {info['frames']}")
+    print(f"  success      {info['success_rate']:.1%} at the final step")
+    print(
+        f"  expert signal in {info['expert_signal_rate']:.1%} of episodes "
+        f"(wrong-object contact in {info['wrong_contact_rate']:.1%})"
+    )
+    if info["cameras"]:
+        print(f"  cameras      {', '.join(info['cameras'])}")
+    print(f"  instructions ({len(info['instructions'])} distinct):")
+    top = max(info["instructions"].values())
+    for sentence, count in info["instructions"].items():
+        print(f"    {sentence:<30} {count:>6}  {'#' * max(1, round(30 * count / top))}")
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Check the format and content fingerprint, and load with LeRobot when it is installed."""
+    path = resolve(args.dataset, data_root(args.root))
+    dataset = LanroDataset(path)
+    recomputed = dataset.recompute_fingerprint()
+    if recomputed != dataset.fingerprint:
+        raise DatasetError(
+            f"{path}: content fingerprint {recomputed} differs from the recorded "
+            f"{dataset.fingerprint}: the data was modified or damaged"
+        )
+    print(f"{path}: format ok, {dataset.num_episodes} episodes, fingerprint {dataset.fingerprint} verified")
+    if args.no_lerobot:
+        return 0
+    from lanro.datasets.lerobot_compat import import_lerobot_dataset, load_lerobot
+
+    if import_lerobot_dataset() is None:
+        print("  lerobot is not installed: LeRobotDataset check skipped")
+        return 0
+    theirs = load_lerobot(path)
+    if len(theirs) != dataset.num_frames or theirs.num_episodes != dataset.num_episodes:
+        raise DatasetError(
+            f"{path}: LeRobotDataset sees {len(theirs)} frames / {theirs.num_episodes} episodes"
+        )
+    first, last = theirs[0], theirs[len(theirs) - 1]
+    if first["task"] != dataset.episode(0).instruction or int(last["index"]) != dataset.num_frames - 1:
+        raise DatasetError(f"{path}: LeRobotDataset reads different frames than this toolkit")
+    print(f"  LeRobotDataset loads it: {len(theirs)} frames, {theirs.num_episodes} episodes")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Export to another format (Minari HDF5)."""
+    from lanro.datasets.export_minari import export_minari
+
+    dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
+    dataset_id = args.dataset_id or f"lanro/{dataset.name}-v0"
+    target = export_minari(dataset, Path(args.out), dataset_id)
+    print(
+        f"exported {dataset.num_episodes} episodes to {target} (minari.load_dataset({dataset_id!r}) "
+        f"with MINARI_DATASETS_PATH={args.out})"
+    )
+    return 0
+
+
+def cmd_merge(args: argparse.Namespace) -> int:
+    """Merge several datasets into a new one."""
+    from lanro.datasets.merge import merge
+
+    root = data_root(args.root)
+    datasets = [LanroDataset(resolve(name, root)) for name in args.datasets]
+    out = merge(datasets, args.out, overwrite=args.overwrite)
+    merged = LanroDataset(out)
+    print(
+        f"merged {len(datasets)} datasets into {out}: {merged.num_episodes} episodes, fingerprint {merged.fingerprint}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    parser = argparse.ArgumentParser(
+        prog="lanro-data", description="Manage LANRO datasets in a shared data root."
+    )
+    parser.add_argument("--root", help=f"shared data root (default ${ROOT_VARIABLE} or ./{DEFAULT_ROOT})")
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="datasets under the data root with their lineage").set_defaults(
+        run=cmd_list
+    )
+    info = commands.add_parser("info", help="summary and instruction histogram")
+    info.add_argument("dataset", help="path, or name under the data root")
+    info.add_argument("--json", action="store_true", help="machine-readable output")
+    info.set_defaults(run=cmd_info)
+    validate = commands.add_parser("validate", help="check format, fingerprint and LeRobot loading")
+    validate.add_argument("dataset")
+    validate.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset check")
+    validate.set_defaults(run=cmd_validate)
+    export = commands.add_parser("export", help="export to another format")
+    export.add_argument("dataset")
+    export.add_argument("--format", choices=["minari"], default="minari")
+    export.add_argument("--out", required=True, help="Minari datasets root (MINARI_DATASETS_PATH)")
+    export.add_argument("--dataset-id", help="Minari id, default lanro/<name>-v0")
+    export.set_defaults(run=cmd_export)
+    merge = commands.add_parser("merge", help="merge datasets collected separately")
+    merge.add_argument("datasets", nargs="+")
+    merge.add_argument("--out", required=True)
+    merge.add_argument("--overwrite", action="store_true")
+    merge.set_defaults(run=cmd_merge)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``lanro-data``."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except DatasetError as error:
+        print(f"lanro-data: error: {error}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

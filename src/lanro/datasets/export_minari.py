@@ -1,0 +1,134 @@
+"""Export a dataset to Minari's HDF5 layout (minari 0.5.x), for Minari and d3rlpy users.
+
+Layout: ``<root>/<namespace>/<name>-v<N>/data/{main_data.hdf5, metadata.json}``; one group
+``episode_<i>`` per episode with ``observations/{observation, instruction}`` (T + 1 rows),
+``actions``, ``rewards``, ``terminations``, ``truncations`` (T rows) and ``infos/`` (T + 1 rows).
+No env spec is written, so loading never needs this package; spaces are stored in Minari's JSON form.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import uuid
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from lanro.datasets import schema as s
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+
+MINARI_VERSION = "0.5.4"
+OBSERVATION_BOUND = 240.0
+DATASET_ID = re.compile(r"^([\w.-]+/)*[\w.]+-v\d+$")
+
+
+def _box(shape: int, low: float, high: float, dtype: str) -> dict:
+    return {"type": "Box", "dtype": dtype, "shape": [shape], "low": [low] * shape, "high": [high] * shape}
+
+
+def spaces_json(dataset: LanroDataset) -> tuple[str, str]:
+    """Minari's serialisation of the observation (Dict) and action (Box) spaces."""
+    vocabulary = len(dataset.vocabulary)
+    tokens = dataset.shapes.instruction
+    observation = {
+        "type": "Dict",
+        "subspaces": {
+            "observation": _box(dataset.shapes.state, -OBSERVATION_BOUND, OBSERVATION_BOUND, "float32"),
+            "instruction": {
+                "type": "MultiDiscrete",
+                "dtype": "int64",
+                "nvec": [vocabulary] * tokens,
+                "start": [0] * tokens,
+            },
+        },
+    }
+    return json.dumps(observation), json.dumps(_box(dataset.shapes.action, -1.0, 1.0, "float32"))
+
+
+def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> Path:
+    """Write ``dataset`` as Minari dataset ``dataset_id`` under ``root``; return the dataset directory."""
+    if not DATASET_ID.match(dataset_id):
+        raise DatasetError(f"minari dataset id {dataset_id!r} must look like 'lanro/{dataset.name}-v0'")
+    root = Path(root)
+    target = root / dataset_id
+    if target.exists():
+        raise DatasetError(
+            f"{target} already exists: Minari datasets are never overwritten, choose another id"
+        )
+    tmp = root / f".{target.name}.exporting-{uuid.uuid4().hex[:8]}"
+    (tmp / "data").mkdir(parents=True)
+    try:
+        columns = dataset.transitions()
+        hindsight = dataset.column(s.HINDSIGHT)
+        wrong = dataset.column(s.WRONG_CONTACT)
+        bounds = dataset.episode_bounds
+        with h5py.File(tmp / "data" / "main_data.hdf5", "w", track_order=True) as handle:
+            for index in range(dataset.num_episodes):
+                start, stop = bounds[index], bounds[index + 1]
+                steps = stop - start
+                group = handle.create_group(f"episode_{index}")
+                group.attrs["id"] = np.int64(index)
+                group.attrs["total_steps"] = np.int64(steps)
+                group.attrs["seed"] = np.int64(dataset.episodes["seed"][index])
+                rewards = columns["reward"][start:stop].astype(np.float64)
+                group.attrs.update(
+                    {
+                        "rewards_sum": rewards.sum(),
+                        "rewards_mean": rewards.mean(),
+                        "rewards_std": rewards.std(),
+                        "rewards_min": rewards.min(),
+                        "rewards_max": rewards.max(),
+                    }
+                )
+                observations = group.create_group("observations")
+                states = np.concatenate(
+                    [columns["state"][start:stop], columns["next_state"][stop - 1 : stop]]
+                )
+                observations.create_dataset("observation", data=states)
+                instruction = columns["instruction"][start:stop]
+                observations.create_dataset(
+                    "instruction", data=np.concatenate([instruction, instruction[-1:]])
+                )
+                group.create_dataset("actions", data=columns["action"][start:stop])
+                group.create_dataset("rewards", data=rewards)
+                group.create_dataset("terminations", data=columns["terminated"][start:stop])
+                group.create_dataset("truncations", data=columns["truncated"][start:stop])
+                infos = group.create_group("infos")
+                for name, values in (
+                    ("is_success", columns["success"]),
+                    ("wrong_object_contact", wrong),
+                    ("hindsight", hindsight),
+                ):
+                    infos.create_dataset(name, data=np.concatenate([[False], values[start:stop]]))
+        observation_space, action_space = spaces_json(dataset)
+        metadata = {
+            "total_episodes": dataset.num_episodes,
+            "total_steps": dataset.num_frames,
+            "data_format": "hdf5",
+            "jpeg_encoding": False,
+            "observation_space": observation_space,
+            "action_space": action_space,
+            "dataset_id": dataset_id,
+            "minari_version": MINARI_VERSION,
+            "author": ["LANRO toolkit"],
+            "algorithm_name": dataset.content.get("source", {}).get("policy", "lanro"),
+            "description": f"LANRO dataset {dataset.name} ({dataset.fingerprint}), mode {dataset.content['mode']}; "
+            f"instruction tokens index the vocabulary {dataset.vocabulary}",
+            "code_permalink": "https://github.com/knowledgetechnologyuhh/lanro-gym",
+            "dataset_size": round((tmp / "data" / "main_data.hdf5").stat().st_size / 1e6, 1),
+        }
+        (tmp / "data" / "metadata.json").write_text(json.dumps(metadata))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        for depth in range(1, len(Path(dataset_id).parts)):
+            namespace = root.joinpath(*Path(dataset_id).parts[:depth]) / "namespace_metadata.json"
+            if not namespace.exists():
+                namespace.write_text("{}")
+        os.replace(tmp, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
