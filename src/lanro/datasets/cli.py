@@ -187,7 +187,8 @@ def cmd_merge(args: argparse.Namespace) -> int:
     out = merge(datasets, args.out, overwrite=args.overwrite)
     merged = LanroDataset(out)
     print(
-        f"merged {len(datasets)} datasets into {out}: {merged.num_episodes} episodes, fingerprint {merged.fingerprint}"
+        f"merged {len(datasets)} datasets into {out}: {merged.num_episodes} episodes, "
+        f"fingerprint {merged.fingerprint}"
     )
     return 0
 

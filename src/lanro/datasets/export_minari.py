@@ -117,7 +117,8 @@ def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> P
             "minari_version": MINARI_VERSION,
             "author": ["LANRO toolkit"],
             "algorithm_name": dataset.content.get("source", {}).get("policy", "lanro"),
-            "description": f"LANRO dataset {dataset.name} ({dataset.fingerprint}), mode {dataset.content['mode']}; "
+            "description": f"LANRO dataset {dataset.name} ({dataset.fingerprint}), "
+            f"mode {dataset.content['mode']}; "
             f"instruction tokens index the vocabulary {dataset.vocabulary}",
             "code_permalink": "https://github.com/knowledgetechnologyuhh/lanro-gym",
             "dataset_size": round((tmp / "data" / "main_data.hdf5").stat().st_size / 1e6, 1),

@@ -194,6 +194,10 @@ class LanroDataset:
         record = columns_record(
             columns, task, int(self.episodes["seed"][index]), self._hindsight_text(columns)
         )
+        if images:
+            for name, _, _ in self.shapes.images:
+                blobs = self._columns(s.IMAGE_PREFIX + name)[start:stop]
+                record.images[name] = np.stack([decode_png(blob) for blob in blobs])
         return record
 
     def _hindsight_text(self, columns: dict[str, np.ndarray]) -> str:
