@@ -24,7 +24,7 @@ from lanro.datasets.reader import LanroDataset
 
 MINARI_VERSION = "0.5.4"
 OBSERVATION_BOUND = 240.0
-DATASET_ID = re.compile(r"^([\w.-]+/)*[\w.]+-v\d+$")
+DATASET_ID = re.compile(r"^([\w.-]+/)*[\w.-]+-v\d+$")
 
 
 def _box(shape: int, low: float, high: float, dtype: str) -> dict:
@@ -53,7 +53,9 @@ def spaces_json(dataset: LanroDataset) -> tuple[str, str]:
 def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> Path:
     """Write ``dataset`` as Minari dataset ``dataset_id`` under ``root``; return the dataset directory."""
     if not DATASET_ID.match(dataset_id):
-        raise DatasetError(f"minari dataset id {dataset_id!r} must look like 'lanro/{dataset.name}-v0'")
+        raise DatasetError(
+            f"minari dataset id {dataset_id!r} must be 'namespace/name-v<version>', e.g. 'lanro/{dataset.name}-v0'"
+        )
     root = Path(root)
     target = root / dataset_id
     if target.exists():
