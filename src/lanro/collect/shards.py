@@ -42,7 +42,7 @@ def save_shard(path: Path, records: list[EpisodeRecord]) -> None:
     cameras = sorted(records[0].images)
     for camera in cameras:
         payload[f"image:{camera}"] = np.concatenate([r.images[camera] for r in records])
-    tmp = path.with_suffix(f".tmp-{os.getpid()}.npz")
+    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")  # not *.npz: never mistaken for a shard
     with open(tmp, "wb") as handle:
         np.savez(handle, **payload)
         handle.flush()

@@ -54,7 +54,8 @@ def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> P
     """Write ``dataset`` as Minari dataset ``dataset_id`` under ``root``; return the dataset directory."""
     if not DATASET_ID.match(dataset_id):
         raise DatasetError(
-            f"minari dataset id {dataset_id!r} must be 'namespace/name-v<version>', e.g. 'lanro/{dataset.name}-v0'"
+            f"minari dataset id {dataset_id!r} must be 'namespace/name-v<version>', "
+            f"e.g. 'lanro/{dataset.name}-v0'"
         )
     root = Path(root)
     target = root / dataset_id
