@@ -110,8 +110,9 @@ def main() -> None:
         one = collect(config, work / "one", workers=1)
         one_s = time.perf_counter() - start
         print(
-            f"1. raw env + policy: {steps / raw_s:,.0f} steps/s; collect (1 worker): {one.frames / one_s:,.0f} "
-            f"frames/s; recording and writing take {1 - raw_s / one_s:.1%} of collection time (target <= 10%)"
+            f"1. raw env + policy: {steps / raw_s:,.0f} steps/s; collect (1 worker): "
+            f"{one.frames / one_s:,.0f} frames/s; recording and writing take {1 - raw_s / one_s:.1%} "
+            "of collection time (target <= 10%)"
         )
 
         dataset = LanroDataset(work / "one")
@@ -125,7 +126,8 @@ def main() -> None:
         theirs_s = lerobot_write(dataset, work / "lerobot")
         print(
             f"2. writer on {dataset.num_frames} frames: ours {dataset.num_frames / ours_s:,.0f} frames/s, "
-            f"LeRobot {dataset.num_frames / theirs_s:,.0f} frames/s: {theirs_s / ours_s:.1f}x faster (target >= 10x)"
+            f"LeRobot {dataset.num_frames / theirs_s:,.0f} frames/s: {theirs_s / ours_s:.1f}x faster "
+            "(target >= 10x)"
         )
 
         start = time.perf_counter()
