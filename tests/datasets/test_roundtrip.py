@@ -74,6 +74,7 @@ def test_metadata_names_environment_vocabulary_and_policy(small_dataset):
     assert content["vocabulary"][0] == "<pad>" and len(content["vocabulary"]) == 17
     assert content["source"]["policy"] == "mixed" and content["source"]["seed"] == 3
     assert ds.meta["created"]["tool"].startswith("lanro ")
+    assert list(ds.episodes["mode"]) == ["colorshape"] * 12
 
 
 def test_stored_fingerprint_matches_the_content(small_dataset):

@@ -56,7 +56,16 @@ IMAGE_TYPE = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
 ARROW_SCALARS = {"float32": pa.float32(), "int64": pa.int64(), "bool": pa.bool_()}
 
 # Per-episode facts (meta/lanro_episodes.parquet), one row per episode in episode order.
-EPISODE_COLUMNS = ("episode_index", "seed", "length", "success", "hindsight_step", "wrong_contact_step")
+EPISODE_COLUMNS = (
+    "episode_index",
+    "seed",
+    "mode",
+    "length",
+    "success",
+    "hindsight_step",
+    "wrong_contact_step",
+)
+EPISODE_TEXT_COLUMNS = ("mode",)
 
 
 @dataclass(frozen=True)

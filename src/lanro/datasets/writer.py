@@ -23,21 +23,27 @@ from lanro.datasets.stats import RunningStats
 ROW_GROUP_FRAMES = 25_000
 
 
+def _facts_type(name: str) -> pa.DataType:
+    if name in s.EPISODE_TEXT_COLUMNS:
+        return pa.string()
+    return pa.bool_() if name == "success" else pa.int64()
+
+
 def facts_table(rows: dict[str, list]) -> pa.Table:
     """The per-episode facts table (meta/lanro_episodes.parquet) from column lists."""
-    return pa.table(
-        {
-            name: pa.array(rows[name], pa.bool_() if name == "success" else pa.int64())
-            for name in s.EPISODE_COLUMNS
-        }
-    )
+    return pa.table({name: pa.array(rows[name], _facts_type(name)) for name in s.EPISODE_COLUMNS})
 
 
 def facts_bytes(table: pa.Table) -> bytes:
     """Canonical bytes of the facts table, for the fingerprint."""
-    return b"".join(
-        np.asarray(table.column(n).to_numpy(), dtype=np.int64).tobytes() for n in s.EPISODE_COLUMNS
-    )
+    parts = []
+    for name in s.EPISODE_COLUMNS:
+        values = table.column(name).to_pylist()
+        if name in s.EPISODE_TEXT_COLUMNS:
+            parts.append("\0".join(values).encode())
+        else:
+            parts.append(np.asarray(values, dtype=np.int64).tobytes())
+    return b"".join(parts)
 
 
 def tasks_table(tasks: list[str]) -> pa.Table:
@@ -187,6 +193,7 @@ class DatasetWriter:
         facts = self._facts
         facts["episode_index"].append(index)
         facts["seed"].append(record.seed)
+        facts["mode"].append(self.metadata["content"].get("mode", ""))
         facts["length"].append(n)
         facts["success"].append(record.is_success)
         facts["hindsight_step"].append(record.hindsight_step)
