@@ -78,12 +78,6 @@ def time_floor(env_id: str, actions: np.ndarray, seed: int) -> dict:
     return {"ik_s": ik_s, "physics_s": physics_s}
 
 
-def best_of(repeats: int, measure, *args) -> dict:
-    """Run ``measure`` ``repeats`` times and keep, per field, the smallest time (the least disturbed run)."""
-    runs = [measure(*args) for _ in range(repeats)]
-    return {key: min(run[key] for run in runs) for key in runs[0]}
-
-
 def peer_python(venv: Path) -> Path:
     """The scratch venv's python, creating the venv with lanro-gym 0.2.1 when it does not exist yet."""
     python = venv / "bin" / "python"
@@ -134,18 +128,23 @@ def main() -> None:
         f"{'physics/s':>10} {'IK/s':>8} {'floor/s':>8} {'overhead':>9}"
     )
     print(
-        f"steps per mode: {args.steps}, best of {args.repeats}, random actions, resets included, one process"
+        f"steps per mode: {args.steps}, best of {args.repeats} (overhead: median of paired runs), random actions, resets included, one process"
     )
     print(header)
     ratios = []
     for mode in Mode:
         env_id = paper_env_id(mode, hindsight=False)
         actions = random_actions(args.steps, args.seed)
-        ours = best_of(args.repeats, time_env, env_id, actions, args.seed)
-        floor = best_of(args.repeats, time_floor, env_id, actions, args.seed)
+        # Ours and the floor alternate, so slow phases of a noisy machine hit both alike.
+        pairs = [
+            (time_env(env_id, actions, args.seed), time_floor(env_id, actions, args.seed))
+            for _ in range(args.repeats)
+        ]
+        ours = {k: min(p[0][k] for p in pairs) for k in pairs[0][0]}
+        floor = {k: min(p[1][k] for p in pairs) for k in pairs[0][1]}
         ours_rate = args.steps / ours["wall_s"]
         floor_s = floor["ik_s"] + floor["physics_s"]
-        overhead = ours["wall_s"] / floor_s - 1.0
+        overhead = float(np.median([o["wall_s"] / (f["ik_s"] + f["physics_s"]) - 1.0 for o, f in pairs]))
         theirs = peer.get(env_id)
         theirs_rate = theirs["steps"] / theirs["wall_s"] if theirs else float("nan")
         ratio = ours_rate / theirs_rate
