@@ -128,7 +128,8 @@ def main() -> None:
         f"{'physics/s':>10} {'IK/s':>8} {'floor/s':>8} {'overhead':>9}"
     )
     print(
-        f"steps per mode: {args.steps}, best of {args.repeats} (overhead: median of paired runs), random actions, resets included, one process"
+        f"steps per mode: {args.steps}, best of {args.repeats} (overhead: median of paired runs), "
+        "random actions, resets included, one process"
     )
     print(header)
     ratios = []
