@@ -125,6 +125,7 @@ class LanroDataset:
             )
         self.episodes = {name: facts.column(name).to_numpy() for name in s.EPISODE_COLUMNS}
         self._facts_table = facts
+        self._column_cache: dict[str, np.ndarray] = {}
 
     # --- identity -----------------------------------------------------------------------------------
 
@@ -162,7 +163,7 @@ class LanroDataset:
         return self._columns(name)
 
     def _columns(self, name: str) -> np.ndarray:
-        cache = self.__dict__.setdefault("_column_cache", {})
+        cache = self._column_cache
         if name not in cache:
             column = self._table.column(name)
             if self.features[name]["dtype"] == "image":

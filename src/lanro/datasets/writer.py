@@ -233,7 +233,6 @@ class DatasetWriter:
             raise DatasetError("no episodes were written: a dataset needs at least one episode")
         self._flush()
         self._next_file()
-        self._flush_default_stats()
         meta = self.tmp / "meta"
         episodes_path = self.tmp / s.EPISODES_PATH.format(chunk_index=0, file_index=0)
         episodes_path.parent.mkdir(parents=True, exist_ok=True)
@@ -256,22 +255,6 @@ class DatasetWriter:
         )
         self._move_into_place()
         return self.out
-
-    def _flush_default_stats(self) -> None:
-        """Statistics of the default columns (LeRobot lists them too), from the episode table."""
-        lengths = np.asarray(self._episodes["length"])
-        frame = np.concatenate([np.arange(n) for n in lengths])
-        episode = np.repeat(np.arange(len(lengths)), lengths)
-        task = np.repeat([self._tasks[t[0]] for t in self._episodes["tasks"]], lengths)
-        for name, values in (
-            (s.TIMESTAMP, (frame / s.FPS).astype(np.float32)),
-            (s.FRAME_INDEX, frame),
-            (s.EPISODE_INDEX, episode),
-            (s.INDEX, np.arange(len(frame))),
-            (s.TASK_INDEX, task),
-        ):
-            self._stats[name] = RunningStats()
-            self._stats[name].add(values)
 
     def _info(self, n_episodes: int) -> dict:
         return {
