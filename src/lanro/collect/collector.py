@@ -22,8 +22,10 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import Shapes
 from lanro.datasets.writer import DatasetWriter
-from lanro.env import LanroEnv
+from lanro.env import LanroEnv, Mode, ObservationLayout
+from lanro.env.language import Language
 from lanro.env.policies import make_policy
+from lanro.env.robot import ACTION_SIZE
 
 STATE_FILE = "collect.json"
 Progress = Callable[[bool, bool], None]  # called per finished episode with (success, expert signal)
@@ -182,15 +184,16 @@ def iterate_shards(directory: Path, plan: list[tuple[int, int]]) -> Iterator[Epi
         yield from load_shard(shard_path(directory, first))
 
 
-def content_metadata(config: CollectConfig, env: LanroEnv) -> dict:
+def content_metadata(config: CollectConfig) -> dict:
     """The fingerprinted part of meta/lanro.json for a collected dataset."""
+    mode = Mode.parse(config.mode)
     return {
         "env_id": config.env_id,
         "env_kwargs": config.env_kwargs(),
-        "mode": env.mode.value,
-        "num_objects": env.num_objects,
-        "vocabulary": list(env.language.vocabulary),
-        "observation_size": env.layout.size,
+        "mode": mode.value,
+        "num_objects": config.num_objects,
+        "vocabulary": list(Language(mode).vocabulary),
+        "observation_size": ObservationLayout(mode, config.num_objects).size,
         "source": {
             "kind": "collect",
             "policy": config.policy,
@@ -255,14 +258,13 @@ def collect(
     summary = Summary(path=out, fingerprint="", resumed_shards=len(plan) - len(todo))
     run_shards(config, shards, todo, workers, progress or (lambda ok, sig: None))
 
-    probe = LanroEnv(**config.env_kwargs())
     shapes = Shapes(
-        state=probe.layout.size,
-        action=probe.action_space.shape[0],
+        state=ObservationLayout(Mode.parse(config.mode), config.num_objects).size,
+        action=ACTION_SIZE,
         images=((config.camera, config.camera_height, config.camera_width),) if config.camera else (),
     )
     metadata = {
-        "content": content_metadata(config, probe),
+        "content": content_metadata(config),
         "created": {
             "tool": f"lanro {__version__}",
             "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -270,7 +272,6 @@ def collect(
             "config": config.to_dict(),
         },
     }
-    probe.close()
     with DatasetWriter(out, shapes, metadata, overwrite=overwrite) as writer:
         for record in iterate_shards(shards, plan):
             writer.add(record)

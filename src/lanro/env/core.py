@@ -11,7 +11,7 @@ from gymnasium import spaces
 from lanro.env.language import INSTRUCTION_LENGTH, Language
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS, NLReachTask
-from lanro.env.robot import FINGER_LINKS, Panda
+from lanro.env.robot import ACTION_SIZE, FINGER_LINKS, Panda
 from lanro.env.scene import build_scene
 from lanro.env.sim import Simulation
 
@@ -77,7 +77,7 @@ class LanroEnv(gym.Env):
         self.layout = self.task.layout
         self._empty_world = self.sim.save_state()
 
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_SIZE,), dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
                 "observation": spaces.Box(

@@ -26,6 +26,7 @@ IK_RESIDUAL = 1e-5
 # iterations, at 12x the cost; every episode starts from the neutral pose instead (SPEC §1, Robot).
 IK_JOINT_DAMPING = 0.01
 ROBOT_OBS_SIZE = 16
+ACTION_SIZE = 3  # reach tasks: (dx, dy, dz), fingers held closed
 
 
 class Panda:
