@@ -9,7 +9,7 @@ import os
 import queue
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -44,6 +44,14 @@ class Summary:
     instructions: set[str] = field(default_factory=set)
     seconds: float = 0.0
     resumed_shards: int = 0
+
+    def add(self, record: EpisodeRecord) -> None:
+        """Count one written episode."""
+        self.episodes += 1
+        self.frames += record.length
+        self.successes += record.is_success
+        self.signals += record.hindsight_step >= 0
+        self.instructions.add(record.instruction)
 
     def report(self, vocabulary_instructions: int) -> str:
         """A one-paragraph summary."""
@@ -127,9 +135,15 @@ def _worker(config: dict, directory: str, tasks: mp.Queue, events: mp.Queue, par
 
 
 def run_shards(
-    config: CollectConfig, directory: Path, todo: list[tuple[int, int]], workers: int, progress: Progress
+    config: CollectConfig,
+    directory: Path,
+    todo: list[tuple[int, int]],
+    workers: int,
+    progress: Progress,
+    on_shard: Callable[[int], None],
 ) -> None:
-    """Roll out every shard in ``todo`` with ``workers`` processes (in-process for one)."""
+    """Roll out every shard in ``todo`` with ``workers`` processes (in-process for one); ``on_shard``
+    receives the first episode index of each shard once it is saved."""
     if not todo:
         return
     if workers == 1:
@@ -137,6 +151,7 @@ def run_shards(
         try:
             for first, count in todo:
                 run_shard(source, directory, first, count, progress)
+                on_shard(first)
         finally:
             source.close()
         return
@@ -169,6 +184,7 @@ def run_shards(
                 progress(a, b)
             elif kind == "shard":
                 remaining -= 1
+                on_shard(a)
             else:
                 raise RuntimeError(f"a collection worker failed: {a}")
     finally:
@@ -176,12 +192,6 @@ def run_shards(
             process.join(timeout=10.0)
             if process.is_alive():
                 process.terminate()
-
-
-def iterate_shards(directory: Path, plan: list[tuple[int, int]]) -> Iterator[EpisodeRecord]:
-    """Every episode of the collection in index order."""
-    for first, _ in plan:
-        yield from load_shard(shard_path(directory, first))
 
 
 def content_metadata(config: CollectConfig) -> dict:
@@ -256,8 +266,6 @@ def collect(
     plan = shard_plan(config.episodes, shard_size)
     todo = [(first, count) for first, count in plan if not shard_path(shards, first).exists()]
     summary = Summary(path=out, fingerprint="", resumed_shards=len(plan) - len(todo))
-    run_shards(config, shards, todo, workers, progress or (lambda ok, sig: None))
-
     shapes = Shapes(
         state=ObservationLayout(Mode.parse(config.mode), config.num_objects).size,
         action=ACTION_SIZE,
@@ -273,13 +281,24 @@ def collect(
         },
     }
     with DatasetWriter(out, shapes, metadata, overwrite=overwrite) as writer:
-        for record in iterate_shards(shards, plan):
-            writer.add(record)
-            summary.episodes += 1
-            summary.frames += record.length
-            summary.successes += record.is_success
-            summary.signals += record.hindsight_step >= 0
-            summary.instructions.add(record.instruction)
+        ready = {first for first, _ in plan if shard_path(shards, first).exists()}
+        written = 0
+
+        def write_ready(first: int | None = None) -> None:
+            """Append, in episode order, every shard whose predecessors are all written."""
+            nonlocal written
+            if first is not None:
+                ready.add(first)
+            while written < len(plan) and plan[written][0] in ready:
+                for record in load_shard(shard_path(shards, plan[written][0])):
+                    writer.add(record)
+                    summary.add(record)
+                written += 1
+
+        write_ready()  # shards kept from an interrupted run
+        run_shards(config, shards, todo, workers, progress or (lambda ok, sig: None), write_ready)
+        if written != len(plan):
+            raise RuntimeError(f"only {written} of {len(plan)} shards were collected")
         writer.close()
     shutil.rmtree(work, ignore_errors=True)
     summary.fingerprint = json.loads((out / "meta" / "lanro.json").read_text())["fingerprint"]
