@@ -60,6 +60,7 @@ def time_floor(env_id: str, actions: np.ndarray, seed: int) -> dict:
     env = gym.make(env_id).unwrapped
     robot, sim = env.robot, env.sim
     env.reset(seed=seed)
+    scratch = np.zeros(env.layout.size, dtype=np.float32)
     ik_s = physics_s = 0.0
     for step, action in enumerate(actions, start=1):
         target = robot.ee_position + EE_STEP * np.clip(action.astype(np.float64), -1.0, 1.0)
@@ -71,7 +72,7 @@ def time_floor(env_id: str, actions: np.ndarray, seed: int) -> dict:
         sim.step()
         ik_s += middle - start
         physics_s += time.perf_counter() - middle
-        robot.observe(env._obs)  # untimed: refreshes the EE position the next target is relative to
+        robot.observe(scratch)  # untimed: refreshes the EE position the next target is relative to
         if step % env.max_episode_steps == 0:
             env.reset()
     env.close()
