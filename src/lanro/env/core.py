@@ -116,7 +116,7 @@ class LanroEnv(gym.Env):
         if self.task.episode is None:
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
-        if action.shape != (3,) or not np.all(np.isfinite(action)):
+        if action.shape != (ACTION_SIZE,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be 3 finite numbers (dx, dy, dz), got {action!r}")
         self.robot.step_action(action)
         self.sim.step()
