@@ -198,26 +198,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lanro-data", description="Manage LANRO datasets in a shared data root."
     )
-    parser.add_argument("--root", help=f"shared data root (default ${ROOT_VARIABLE} or ./{DEFAULT_ROOT})")
+    root_help = f"shared data root (default ${ROOT_VARIABLE} or ./{DEFAULT_ROOT})"
+    parser.add_argument("--root", help=root_help)
+    common = argparse.ArgumentParser(add_help=False)  # --root is accepted after the sub-command too
+    common.add_argument("--root", default=argparse.SUPPRESS, help=root_help)
     commands = parser.add_subparsers(dest="command", required=True)
-    commands.add_parser("list", help="datasets under the data root with their lineage").set_defaults(
-        run=cmd_list
-    )
-    info = commands.add_parser("info", help="summary and instruction histogram")
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        return commands.add_parser(name, help=help_text, parents=[common])
+
+    add("list", "datasets under the data root with their lineage").set_defaults(run=cmd_list)
+    info = add("info", "summary and instruction histogram")
     info.add_argument("dataset", help="path, or name under the data root")
     info.add_argument("--json", action="store_true", help="machine-readable output")
     info.set_defaults(run=cmd_info)
-    validate = commands.add_parser("validate", help="check format, fingerprint and LeRobot loading")
+    validate = add("validate", "check format, fingerprint and LeRobot loading")
     validate.add_argument("dataset")
     validate.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset check")
     validate.set_defaults(run=cmd_validate)
-    export = commands.add_parser("export", help="export to another format")
+    export = add("export", "export to another format")
     export.add_argument("dataset")
     export.add_argument("--format", choices=["minari"], default="minari")
     export.add_argument("--out", required=True, help="Minari datasets root (MINARI_DATASETS_PATH)")
     export.add_argument("--dataset-id", help="Minari id, default lanro/<name>-v0")
     export.set_defaults(run=cmd_export)
-    merge = commands.add_parser("merge", help="merge datasets collected separately")
+    merge = add("merge", "merge datasets collected separately")
     merge.add_argument("datasets", nargs="+")
     merge.add_argument("--out", required=True)
     merge.add_argument("--overwrite", action="store_true")
