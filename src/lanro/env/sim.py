@@ -35,11 +35,6 @@ class Simulation:
         pb.setTimeStep(self.timestep, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.client)
 
-    @property
-    def dt(self) -> float:
-        """Seconds of simulated time per environment step."""
-        return self.timestep * self.substeps
-
     def step(self) -> None:
         """Advance the world by one environment step (``substeps`` physics steps)."""
         client = self.client
@@ -115,10 +110,6 @@ class Simulation:
         if spinning is not None:
             kwargs["spinningFriction"] = spinning
         pb.changeDynamics(body, link, physicsClientId=self.client, **kwargs)
-
-    def disable_collision(self, body_a: int, link_a: int, body_b: int, link_b: int) -> None:
-        """Never compute contacts between the two links (for pairs that can never touch)."""
-        pb.setCollisionFilterPair(body_a, body_b, link_a, link_b, 0, physicsClientId=self.client)
 
     # --- state --------------------------------------------------------------------------------------
 
