@@ -56,10 +56,26 @@ def record_columns(record: EpisodeRecord, features: dict[str, dict]) -> dict[str
             values = np.broadcast_to(
                 record.instruction_tokens, (record.length, len(record.instruction_tokens))
             )
+        elif name in s.RELABEL_FEATURES:
+            values = _provenance(record, name)
         else:
             values = getattr(record, RECORD_FIELDS[name])
         columns[name] = np.ascontiguousarray(values, dtype=feature["dtype"])
     return columns
+
+
+def _provenance(record: EpisodeRecord, name: str) -> np.ndarray:
+    if record.method not in s.METHODS:
+        raise ValueError(f"unknown relabel method {record.method!r}: expected one of {s.METHODS}")
+    if name == s.RELABEL_METHOD:
+        return np.full(record.length, s.METHODS.index(record.method), dtype=np.int64)
+    if name == s.RELABEL_SOURCE_EPISODE:
+        return np.full(record.length, record.source_episode, dtype=np.int64)
+    if record.source_steps is None:
+        return np.full(record.length, -1, dtype=np.int64)
+    if len(record.source_steps) != record.length:
+        raise ValueError(f"source_steps has {len(record.source_steps)} entries for {record.length} frames")
+    return np.asarray(record.source_steps, dtype=np.int64)
 
 
 def columns_record(
@@ -67,10 +83,18 @@ def columns_record(
 ) -> EpisodeRecord:
     """Rebuild an :class:`EpisodeRecord` from one episode's columns (images left encoded out)."""
     fields = {attr: np.asarray(columns[name]) for name, attr in RECORD_FIELDS.items()}
+    provenance = {}
+    if s.RELABEL_METHOD in columns:
+        provenance = {
+            "method": s.METHODS[int(columns[s.RELABEL_METHOD][0])],
+            "source_episode": int(columns[s.RELABEL_SOURCE_EPISODE][0]),
+            "source_steps": np.asarray(columns[s.RELABEL_SOURCE_STEP], dtype=np.int64),
+        }
     return EpisodeRecord(
         seed=seed,
         instruction=task,
         instruction_tokens=np.asarray(columns[s.INSTRUCTION][0], dtype=np.int64),
         hindsight_instruction=hindsight_text,
         **fields,
+        **provenance,
     )

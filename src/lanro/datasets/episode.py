@@ -33,6 +33,11 @@ class EpisodeRecord:
     hindsight_tokens: np.ndarray  # (T, 4) int64, zeros where no signal
     hindsight_instruction: str = ""
     images: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (T, H, W, 3) uint8
+    # Provenance: "original" for collected episodes; for relabelled ones the method, the parent
+    # dataset's episode and, per frame, the step of that episode the transition was copied from.
+    method: str = "original"
+    source_episode: int = NO_STEP
+    source_steps: np.ndarray | None = None  # (T,) int64
 
     @property
     def length(self) -> int:

@@ -210,8 +210,15 @@ class LanroDataset:
 
     def transitions(self) -> dict[str, np.ndarray]:
         """Every transition as flat arrays for RL: state, action, reward, next_state, terminated,
-        truncated, instruction (tokens), success, episode and step indices."""
+        truncated, instruction (tokens), success, episode and step indices, and the relabel method code
+        (index into ``schema.METHODS``; 0 for original transitions)."""
+        method = (
+            self._columns(s.RELABEL_METHOD)
+            if self.shapes.relabel
+            else np.zeros(self.num_frames, dtype=np.int64)
+        )
         return {
+            "method": method,
             "state": self._columns(s.STATE),
             "action": self._columns(s.ACTION),
             "reward": self._columns(s.REWARD),

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 CODEBASE_VERSION = "v3.0"
-LANRO_FORMAT_VERSION = 1
+LANRO_FORMAT_VERSION = 2  # 2: per-episode method and source_episode, relabel columns
 FPS = 25
 ROBOT_TYPE = "panda"
 
@@ -37,6 +37,13 @@ WRONG_CONTACT = "next.wrong_object_contact"
 HINDSIGHT = "next.hindsight"  # the expert signal fired on this transition
 HINDSIGHT_INSTRUCTION = "next.hindsight_instruction"  # its tokens (zeros elsewhere)
 IMAGE_PREFIX = "observation.images."
+# Provenance of relabelled transitions (only in datasets written by lanro-relabel).
+RELABEL_METHOD = "relabel.method"  # index into METHODS
+RELABEL_SOURCE_EPISODE = "relabel.source_episode"  # episode of the parent dataset, -1 for originals
+RELABEL_SOURCE_STEP = "relabel.source_step"  # frame of that episode, -1 for originals
+RELABEL_FEATURES = (RELABEL_METHOD, RELABEL_SOURCE_EPISODE, RELABEL_SOURCE_STEP)
+ORIGINAL = "original"
+METHODS = (ORIGINAL, "heir", "hipss")  # how an episode came to be; codes are positions in this tuple
 
 TIMESTAMP, FRAME_INDEX, EPISODE_INDEX, INDEX, TASK_INDEX = (
     "timestamp",
@@ -64,8 +71,10 @@ EPISODE_COLUMNS = (
     "success",
     "hindsight_step",
     "wrong_contact_step",
+    "method",
+    "source_episode",
 )
-EPISODE_TEXT_COLUMNS = ("mode",)
+EPISODE_TEXT_COLUMNS = ("mode", "method")
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,7 @@ class Shapes:
     action: int
     instruction: int = 4
     images: tuple[tuple[str, int, int], ...] = ()  # (camera name, height, width)
+    relabel: bool = False  # whether frames carry the relabel provenance columns
 
 
 def frame_features(shapes: Shapes) -> dict[str, dict]:
@@ -100,6 +110,10 @@ def frame_features(shapes: Shapes) -> dict[str, dict]:
         HINDSIGHT: dict(flag),
         HINDSIGHT_INSTRUCTION: dict(tokens),
     }
+    if shapes.relabel:
+        features[RELABEL_METHOD] = {"dtype": "int64", "shape": [1], "names": list(METHODS)}
+        features[RELABEL_SOURCE_EPISODE] = {"dtype": "int64", "shape": [1], "names": None}
+        features[RELABEL_SOURCE_STEP] = {"dtype": "int64", "shape": [1], "names": None}
     for name, height, width in shapes.images:
         features[IMAGE_PREFIX + name] = {
             "dtype": "image",
@@ -135,4 +149,5 @@ def shapes_from_features(features: dict[str, dict]) -> Shapes:
         action=features[ACTION]["shape"][0],
         instruction=features[INSTRUCTION]["shape"][0],
         images=images,
+        relabel=RELABEL_METHOD in features,
     )

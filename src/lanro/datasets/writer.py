@@ -111,6 +111,7 @@ class DatasetWriter:
         self.overwrite = overwrite
         self.metadata = metadata
         self.features = s.frame_features(shapes)
+        self.shapes = shapes
         self.schema = s.data_schema(self.features)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self.tmp = self.out.parent / f".{self.out.name}.writing-{uuid.uuid4().hex[:8]}"
@@ -147,6 +148,11 @@ class DatasetWriter:
         n = record.length
         if n == 0:
             raise ValueError("cannot write an empty episode")
+        if record.method != s.ORIGINAL and not self.shapes.relabel:
+            raise ValueError(
+                f"a {record.method} episode needs the relabel columns: create the writer with "
+                "Shapes(relabel=True)"
+            )
         columns = record_columns(record, self.features)
         self._digests.append(episode_digest(record.instruction, columns.items()))
         task_index = self._tasks.setdefault(record.instruction, len(self._tasks))
@@ -198,6 +204,8 @@ class DatasetWriter:
         facts["success"].append(record.is_success)
         facts["hindsight_step"].append(record.hindsight_step)
         facts["wrong_contact_step"].append(record.wrong_contact_step)
+        facts["method"].append(record.method)
+        facts["source_episode"].append(record.source_episode)
         self._frames += n
 
     def _flush(self) -> None:
