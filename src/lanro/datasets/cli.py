@@ -9,6 +9,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 
@@ -84,10 +85,19 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def summary(dataset: LanroDataset) -> dict:
-    """The facts ``info`` prints."""
+    """The facts ``info`` prints; rates are over the original (collected) episodes."""
     facts = dataset.episodes
+    original = facts["method"] == s.ORIGINAL
     task_index = dataset.column("task_index")[dataset.episode_bounds[:-1]]
     histogram = Counter(dataset.tasks[int(i)] for i in task_index)
+    relabelled = {
+        method: {
+            "episodes": int((facts["method"] == method).sum()),
+            "transitions": int(facts["length"][facts["method"] == method].sum()),
+        }
+        for method in s.METHODS[1:]
+        if (facts["method"] == method).any()
+    }
     return {
         "path": str(dataset.path),
         "fingerprint": dataset.fingerprint,
@@ -97,9 +107,15 @@ def summary(dataset: LanroDataset) -> dict:
         "parents": dataset.content.get("parents", []),
         "episodes": dataset.num_episodes,
         "frames": dataset.num_frames,
-        "success_rate": float(facts["success"].mean()),
-        "expert_signal_rate": float((facts["hindsight_step"] >= 0).mean()),
-        "wrong_contact_rate": float((facts["wrong_contact_step"] >= 0).mean()),
+        "original_episodes": int(original.sum()),
+        "relabelled": relabelled,
+        "success_rate": float(facts["success"][original].mean()) if original.any() else 0.0,
+        "expert_signal_rate": float((facts["hindsight_step"][original] >= 0).mean())
+        if original.any()
+        else 0.0,
+        "wrong_contact_rate": float((facts["wrong_contact_step"][original] >= 0).mean())
+        if original.any()
+        else 0.0,
         "cameras": [name for name, _, _ in dataset.shapes.images],
         "vocabulary": dataset.vocabulary,
         "instructions": dict(sorted(histogram.items(), key=lambda kv: (-kv[1], kv[0]))),
@@ -120,6 +136,11 @@ def cmd_info(args: argparse.Namespace) -> int:
             f"  parents      {', '.join(p['name'] + ' [' + p['fingerprint'] + ']' for p in info['parents'])}"
         )
     print(f"  episodes     {info['episodes']}  frames {info['frames']}")
+    for method, counts in info["relabelled"].items():
+        print(
+            f"  relabelled   {counts['episodes']} episodes ({counts['transitions']} transitions) "
+            f"by {method}, after the {info['original_episodes']} original episodes"
+        )
     print(f"  success      {info['success_rate']:.1%} at the final step")
     print(
         f"  expert signal in {info['expert_signal_rate']:.1%} of episodes "

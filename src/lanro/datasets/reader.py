@@ -17,6 +17,9 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
 from lanro.datasets.writer import facts_bytes
+from lanro.env.language import Language
+from lanro.env.layout import ObservationLayout
+from lanro.env.modes import Mode
 
 REQUIRED_FILES = (s.INFO_PATH, s.STATS_PATH, s.TASKS_PATH, s.LANRO_META_PATH, s.LANRO_EPISODES_PATH)
 
@@ -143,6 +146,27 @@ class LanroDataset:
     def vocabulary(self) -> list[str]:
         """The instruction vocabulary (token i is word i)."""
         return self.content["vocabulary"]
+
+    def language(self) -> Language:
+        """The instruction language the dataset was collected with (its vocabulary checked)."""
+        kwargs = self.content.get("env_kwargs", {})
+        language = Language(Mode.parse(self.content["mode"]), synonyms=bool(kwargs.get("synonyms", False)))
+        if list(language.vocabulary) != list(self.vocabulary):
+            raise DatasetError(
+                f"{self.path / s.LANRO_META_PATH}: the vocabulary does not match mode "
+                f"{self.content['mode']!r} of this toolkit version: written by another version"
+            )
+        return language
+
+    def layout(self) -> ObservationLayout:
+        """Where each quantity sits in the dataset's observation vectors."""
+        layout = ObservationLayout(Mode.parse(self.content["mode"]), int(self.content["num_objects"]))
+        if layout.size != self.shapes.state:
+            raise DatasetError(
+                f"{self.path}: observations have {self.shapes.state} values, mode {layout.mode.value} with "
+                f"{layout.num_objects} objects has {layout.size}: written by another toolkit version"
+            )
+        return layout
 
     @property
     def name(self) -> str:

@@ -1,0 +1,263 @@
+"""``lanro-relabel``: turn a dataset into a new one augmented with hindsight instructions."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from lanro.datasets.cli import data_root, resolve
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+from lanro.relabel.hindsight import RelabelConfig
+from lanro.relabel.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
+from lanro.relabel.hipss.metrics import format_metrics, instruction_metrics
+from lanro.relabel.hipss.sequences import SequenceBatcher, success_sequences
+from lanro.relabel.hipss.training import HipssTrainConfig, TrainedHipss, predict, torch_threads, train_hipss
+from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
+from lanro.relabel.strategies import DEFAULT_K, REWARD_ACHIEVED, REWARD_OTHER, Strategy
+
+DEFAULT_GATE = 0.7
+PROG = "lanro-relabel"
+
+
+class GateNotPassed(Exception):
+    """The HIPSS model is not accurate enough to relabel with."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``lanro-relabel``."""
+    defaults = HipssTrainConfig()
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Write a new dataset holding a dataset's episodes plus transitions relabelled with "
+        "hindsight instructions: HEIR uses the expert signal recorded in the dataset, HIPSS predicts "
+        "the instruction from the states at each wrong-object contact (training the model first "
+        "unless --model is given). The input dataset is never modified.",
+        epilog="examples:\n"
+        "  lanro-relabel --with heir  --in data/cs-noisy --out data/cs-heir\n"
+        "  lanro-relabel --with hipss --in data/cs-noisy --out data/cs-hipss\n"
+        "  lanro-relabel --with hipss --model runs/hipss-cs-noisy --in data/cs-other \\\n"
+        "                --out data/cs-other-hipss",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--with", dest="method", choices=METHODS, required=True, help="relabelling method")
+    parser.add_argument(
+        "--in", dest="source", required=True, help="input dataset (path or name under --root)"
+    )
+    parser.add_argument("--out", required=True, help="output dataset directory to create")
+    parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace an existing --out (and --save-model)"
+    )
+    group = parser.add_argument_group("replay strategy (SPEC §2)")
+    group.add_argument(
+        "--strategy",
+        choices=[s.value for s in Strategy],
+        default="future",
+        help="which steps (default future)",
+    )
+    group.add_argument(
+        "--k", type=int, default=DEFAULT_K, help=f"transitions per episode (default {DEFAULT_K})"
+    )
+    group.add_argument(
+        "--reward-achieved", type=float, default=REWARD_ACHIEVED, help="reward at the achieving step (0)"
+    )
+    group.add_argument(
+        "--reward-other", type=float, default=REWARD_OTHER, help="reward at other steps (-0.9)"
+    )
+    group.add_argument("--seed", type=int, default=0, help="seed for step choice, gating and HIPSS training")
+    heir = parser.add_argument_group("HEIR")
+    heir.add_argument(
+        "--hindsight-prob",
+        type=float,
+        default=1.0,
+        help="keep each recorded expert signal with this probability (the paper: 0.25)",
+    )
+    hipss = parser.add_argument_group("HIPSS")
+    hipss.add_argument("--model", help="use this trained HIPSS model directory instead of training one")
+    hipss.add_argument(
+        "--save-model", help="where to save the trained model (default runs/hipss-<input name>)"
+    )
+    hipss.add_argument(
+        "--epochs", type=int, default=defaults.epochs, help=f"maximum epochs ({defaults.epochs})"
+    )
+    hipss.add_argument(
+        "--patience", type=int, default=defaults.patience, help="stop after this many epochs without progress"
+    )
+    hipss.add_argument("--threads", type=int, default=defaults.threads, help="torch threads (default 1)")
+    hipss.add_argument(
+        "--gate",
+        type=float,
+        default=DEFAULT_GATE,
+        help="held-out free-running meaning accuracy the model needs before it relabels (0.7)",
+    )
+    hipss.add_argument("--force", action="store_true", help="relabel even when the model misses the gate")
+    return parser
+
+
+def fail(message: str, code: int = 1) -> int:
+    """Print a one-line error and return the exit code."""
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return code
+
+
+def progress_disabled() -> bool:
+    """Whether progress bars are switched off (``LANRO_NO_PROGRESS=1``)."""
+    return os.environ.get("LANRO_NO_PROGRESS") == "1"
+
+
+def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -> HipssCheckpoint:
+    """Train HIPSS on the source's successful episodes and save it."""
+    config = HipssTrainConfig(
+        epochs=args.epochs, patience=args.patience, seed=args.seed, threads=args.threads
+    )
+    bar = tqdm(
+        total=config.epochs, unit="epoch", desc="train HIPSS", dynamic_ncols=True, disable=progress_disabled()
+    )
+
+    def on_epoch(row: dict) -> None:
+        bar.update(1)
+        bar.set_postfix(
+            loss=f"{row['loss']:.3f}", held_out_meaning=f"{row['val_meaning']:.3f}", refresh=False
+        )
+
+    try:
+        trained = train_hipss(source, config, on_epoch)
+    finally:
+        bar.close()
+    print(
+        f"HIPSS trained on {trained.train_episodes} successful episodes in {trained.seconds:.0f} s "
+        f"(best epoch {trained.best_epoch} of {trained.epochs_run}); held out "
+        f"({trained.validation_episodes}): {format_metrics(trained.validation)}"
+    )
+    return save_checkpoint(
+        trained.model,
+        trained.language,
+        save_to,
+        training_record(source, config, trained),
+        overwrite=args.overwrite,
+    )
+
+
+def training_record(source: LanroDataset, config: HipssTrainConfig, trained: TrainedHipss) -> dict:
+    """What the checkpoint records about its training."""
+    return {
+        "training": {
+            "dataset": source.name,
+            "dataset_fingerprint": source.fingerprint,
+            "config": config.as_dict(),
+            "train_episodes": trained.train_episodes,
+            "validation_episodes": trained.validation_episodes,
+            "best_epoch": trained.best_epoch,
+            "epochs_run": trained.epochs_run,
+            "seconds": round(trained.seconds, 1),
+        },
+        "validation": trained.validation,
+    }
+
+
+def model_accuracy(model: HipssCheckpoint, source: LanroDataset) -> dict:
+    """Held-out free-running accuracy: the recorded one when the model was trained on this dataset,
+    else measured on all of this dataset's successful episodes (none of which it saw)."""
+    if model.meta.get("training", {}).get("dataset_fingerprint") == source.fingerprint:
+        return model.meta["validation"]
+    sequences = success_sequences(source)
+    predicted = predict(model.model, SequenceBatcher(source), sequences, model.language)
+    return instruction_metrics(predicted, sequences.targets, model.language)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``lanro-relabel``."""
+    args = build_parser().parse_args(argv)
+    try:
+        config = RelabelConfig(
+            strategy=args.strategy,
+            k=args.k,
+            reward_achieved=args.reward_achieved,
+            reward_other=args.reward_other,
+            seed=args.seed,
+        )
+        if not 0.0 <= args.hindsight_prob <= 1.0:
+            raise ValueError(f"--hindsight-prob {args.hindsight_prob}: use a probability in [0, 1]")
+        if args.method == HEIR and (args.model or args.save_model):
+            raise ValueError("--model and --save-model apply to --with hipss only")
+        if args.method == HIPSS and args.hindsight_prob != 1.0:
+            raise ValueError("--hindsight-prob gates the expert's signal: it applies to --with heir only")
+        if args.epochs < 1 or args.patience < 1 or args.threads < 1:
+            raise ValueError("--epochs, --patience and --threads must be at least 1")
+    except ValueError as error:
+        return fail(str(error), 2)
+    out = Path(args.out)
+    try:
+        source = LanroDataset(resolve(args.source, data_root(args.root)))
+        if out.exists() and not args.overwrite:
+            raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite")
+        if out.resolve() == source.path.resolve():
+            raise DatasetError(
+                "--out is the input dataset: relabelling writes a new dataset, choose another --out"
+            )
+        with torch_threads(args.threads):
+            report = run(source, out, args, config)
+    except (DatasetError, CheckpointError) as error:
+        return fail(str(error))
+    except GateNotPassed as error:
+        return fail(str(error), 3)
+    except KeyboardInterrupt:
+        return fail(f"interrupted; {out} was not created (the input is untouched), rerun the command", 130)
+    print("\n".join(report.lines()))
+    return 0
+
+
+def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: RelabelConfig):
+    """Load or train the model if needed, check the gate, relabel."""
+    model, accuracy = None, None
+    if args.method == HIPSS:
+        if args.model:
+            model = load_checkpoint(args.model)
+            model.check_vocabulary(source.vocabulary, str(source.path))
+        else:
+            save_to = Path(args.save_model or Path("runs") / f"hipss-{source.name}")
+            if save_to.exists() and not args.overwrite:
+                raise CheckpointError(
+                    f"{save_to} already exists: reuse it with --model {save_to}, choose --save-model, "
+                    "or pass --overwrite"
+                )
+            model = train_model(source, args, save_to)
+            print(f"HIPSS model saved to {save_to} [{model.fingerprint}]")
+        accuracy = model_accuracy(model, source)
+        if accuracy["meaning"] < args.gate and not args.force:
+            raise GateNotPassed(
+                f"the HIPSS model reaches {accuracy['meaning']:.3f} held-out meaning accuracy, below the "
+                f"gate {args.gate}: collect more successful episodes, train longer (--epochs), or pass "
+                "--force to relabel anyway"
+            )
+    bar = tqdm(
+        total=source.num_episodes,
+        unit="ep",
+        desc=f"relabel {args.method}",
+        dynamic_ncols=True,
+        disable=progress_disabled(),
+    )
+    try:
+        return relabel_dataset(
+            source,
+            out,
+            args.method,
+            config,
+            hindsight_prob=args.hindsight_prob,
+            model=model,
+            model_accuracy=accuracy,
+            overwrite=args.overwrite,
+            progress=bar.update,
+            command=" ".join([PROG, *sys.argv[1:]]),
+        )
+    finally:
+        bar.close()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

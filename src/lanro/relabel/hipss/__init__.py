@@ -1,0 +1,1 @@
+"""HIPSS: predict the instruction an episode fulfilled from its state sequence (SPEC §3)."""

@@ -1,0 +1,147 @@
+"""Self-contained HIPSS checkpoints: a directory with ``model.safetensors`` (weights and the observation
+normaliser) and ``hipss.json`` (architecture, mode, vocabulary, training provenance, held-out metrics).
+
+No pickled Python objects; written to a temporary directory and renamed into place.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from lanro.env.language import Language
+from lanro.env.modes import Mode
+from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
+
+WEIGHTS_FILE = "model.safetensors"
+CONFIG_FILE = "hipss.json"
+CHECKPOINT_FORMAT = "lanro-hipss"
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A HIPSS checkpoint is missing, damaged, or does not fit the data it is used on."""
+
+
+@dataclass
+class HipssCheckpoint:
+    """A loaded checkpoint: the model (eval mode), its language and its recorded metadata."""
+
+    model: HipssModel
+    language: Language
+    meta: dict
+    path: Path | None = None
+
+    @property
+    def fingerprint(self) -> str:
+        """Hash of the weights, architecture and vocabulary."""
+        return self.meta["fingerprint"]
+
+    def check_vocabulary(self, vocabulary: list[str], where: str) -> None:
+        """Raise CheckpointError unless ``vocabulary`` (of a dataset) is the checkpoint's."""
+        if list(vocabulary) != list(self.language.vocabulary):
+            extra = sorted(set(vocabulary) - set(self.language.vocabulary))
+            raise CheckpointError(
+                f"the HIPSS model {self.path or ''} was trained on the {self.language.mode.value} vocabulary "
+                f"but {where} uses another ({len(vocabulary)} vs {self.language.size} words"
+                f"{', unknown to the model: ' + ', '.join(extra) if extra else ''}): train a model on a "
+                "dataset of the same mode (omit --model)"
+            )
+
+
+def weights_fingerprint(state: dict[str, torch.Tensor], architecture: dict, vocabulary: list[str]) -> str:
+    """SHA-256 (16 hex characters) of tensor names and bytes, architecture and vocabulary."""
+    digest = hashlib.sha256(json.dumps([architecture, vocabulary], sort_keys=True).encode())
+    for name in sorted(state):
+        digest.update(name.encode())
+        digest.update(state[name].detach().contiguous().cpu().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def save_checkpoint(
+    model: HipssModel, language: Language, path: str | Path, extra: dict, overwrite: bool = False
+) -> HipssCheckpoint:
+    """Write ``model`` to the directory ``path`` atomically; ``extra`` (training, metrics) goes into the
+    JSON. Refuses to replace an existing directory unless ``overwrite``."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise CheckpointError(f"{path} already exists: choose another model directory or pass --overwrite")
+    state = {name: tensor.detach().contiguous() for name, tensor in model.state_dict().items()}
+    architecture = model.architecture.as_dict()
+    vocabulary = list(language.vocabulary)
+    meta = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_VERSION,
+        "fingerprint": weights_fingerprint(state, architecture, vocabulary),
+        "architecture": architecture,
+        "mode": language.mode.value,
+        "synonyms": language.synonyms,
+        "verbs": list(language.verbs),
+        "vocabulary": vocabulary,
+        **extra,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.writing-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    try:
+        save_file(state, str(tmp / WEIGHTS_FILE))
+        (tmp / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        if path.exists():
+            trash = path.parent / f".{path.name}.replaced-{uuid.uuid4().hex[:8]}"
+            os.replace(path, trash)
+            os.replace(tmp, path)
+            shutil.rmtree(trash)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return HipssCheckpoint(model=model, language=language, meta=meta, path=path)
+
+
+def load_checkpoint(path: str | Path) -> HipssCheckpoint:
+    """Load a checkpoint directory; CheckpointError names what is missing or wrong."""
+    path = Path(path)
+    config_path, weights_path = path / CONFIG_FILE, path / WEIGHTS_FILE
+    if not config_path.is_file() or not weights_path.is_file():
+        raise CheckpointError(
+            f"{path} is not a HIPSS model directory (needs {CONFIG_FILE} and {WEIGHTS_FILE}): "
+            "pass the directory lanro-relabel --with hipss saved"
+        )
+    try:
+        meta = json.loads(config_path.read_text(encoding="utf-8"))
+        if meta.get("format") != CHECKPOINT_FORMAT or meta.get("format_version") != CHECKPOINT_VERSION:
+            raise CheckpointError(
+                f"{config_path} is not a version-{CHECKPOINT_VERSION} {CHECKPOINT_FORMAT} checkpoint"
+            )
+        architecture = HipssArchitecture(**meta["architecture"])
+        language = Language(Mode.parse(meta["mode"]), verbs=tuple(meta["verbs"]), synonyms=meta["synonyms"])
+        state = load_file(str(weights_path))
+    except CheckpointError:
+        raise
+    except Exception as error:  # damaged JSON, missing keys, truncated safetensors
+        raise CheckpointError(
+            f"{path} is damaged ({type(error).__name__}: {error}): retrain the model"
+        ) from None
+    if list(language.vocabulary) != meta["vocabulary"]:
+        raise CheckpointError(f"{config_path}: the stored vocabulary does not match its mode {meta['mode']}")
+    model = HipssModel(architecture)
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as error:
+        raise CheckpointError(f"{weights_path} does not fit its architecture: {error}") from None
+    if (
+        weights_fingerprint(model.state_dict(), meta["architecture"], meta["vocabulary"])
+        != meta["fingerprint"]
+    ):
+        raise CheckpointError(f"{weights_path} does not match the fingerprint in {config_path}: retrain")
+    model.eval()
+    return HipssCheckpoint(model=model, language=language, meta=meta, path=path)
