@@ -13,6 +13,13 @@ from lanro.env import LanroEnv, Mode  # importing lanro.env registers the ids
 MODES = [m.value for m in Mode]
 
 
+@pytest.fixture(scope="session")
+def hf_offline(tmp_path_factory) -> None:
+    """LeRobot and Hugging Face libraries run offline with a throw-away cache."""
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ["HF_HOME"] = str(tmp_path_factory.mktemp("hf-home"))
+
+
 @pytest.fixture
 def make_env():
     """Factory for LanroEnv instances that are closed after the test."""

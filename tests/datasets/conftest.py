@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -11,13 +10,6 @@ from lanro.collect.collector import collect
 from lanro.collect.config import CollectConfig
 
 SMALL = CollectConfig(mode="colorshape", episodes=12, policy="mixed", seed=3, hindsight_prob=1.0)
-
-
-@pytest.fixture(scope="session")
-def hf_offline(tmp_path_factory) -> None:
-    """LeRobot and Hugging Face libraries run offline with a throw-away cache."""
-    os.environ["HF_HUB_OFFLINE"] = "1"
-    os.environ["HF_HOME"] = str(tmp_path_factory.mktemp("hf-home"))
 
 
 @pytest.fixture(scope="session")

@@ -88,6 +88,12 @@ def build_parser() -> argparse.ArgumentParser:
     hipss.add_argument(
         "--patience", type=int, default=defaults.patience, help="stop after this many epochs without progress"
     )
+    hipss.add_argument(
+        "--learning-rate",
+        type=float,
+        default=defaults.learning_rate,
+        help=f"Adam learning rate ({defaults.learning_rate:g})",
+    )
     hipss.add_argument("--threads", type=int, default=defaults.threads, help="torch threads (default 1)")
     hipss.add_argument(
         "--gate",
@@ -113,7 +119,11 @@ def progress_disabled() -> bool:
 def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -> HipssCheckpoint:
     """Train HIPSS on the source's successful episodes and save it."""
     config = HipssTrainConfig(
-        epochs=args.epochs, patience=args.patience, seed=args.seed, threads=args.threads
+        epochs=args.epochs,
+        patience=args.patience,
+        learning_rate=args.learning_rate,
+        seed=args.seed,
+        threads=args.threads,
     )
     bar = tqdm(
         total=config.epochs, unit="epoch", desc="train HIPSS", dynamic_ncols=True, disable=progress_disabled()
@@ -189,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--hindsight-prob gates the expert's signal: it applies to --with heir only")
         if args.epochs < 1 or args.patience < 1 or args.threads < 1:
             raise ValueError("--epochs, --patience and --threads must be at least 1")
+        if args.learning_rate <= 0:
+            raise ValueError(f"--learning-rate {args.learning_rate}: use a positive rate")
     except ValueError as error:
         return fail(str(error), 2)
     out = Path(args.out)
