@@ -8,6 +8,10 @@ import pytest
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+from pathlib import Path
+
+from lanro.collect.collector import collect
+from lanro.collect.config import CollectConfig
 from lanro.env import LanroEnv, Mode  # importing lanro.env registers the ids
 
 MODES = [m.value for m in Mode]
@@ -33,3 +37,47 @@ def make_env():
     yield factory
     for env in envs:
         env.close()
+
+
+# Noisy expert with every expert signal recorded: successes for HIPSS, wrong-object contacts for both.
+NOISY_DEFAULT = CollectConfig(
+    mode="default", episodes=240, policy="noisy-expert", seed=11, hindsight_prob=1.0
+)
+MIXED_COLORSHAPE = CollectConfig(mode="colorshape", episodes=16, policy="mixed", seed=5, hindsight_prob=1.0)
+
+
+@pytest.fixture(scope="session")
+def noisy_default(tmp_path_factory) -> Path:
+    """240 Default episodes of the noisy expert."""
+    out = tmp_path_factory.mktemp("relabel-data") / "def-noisy"
+    collect(NOISY_DEFAULT, out, workers=2)
+    return out
+
+
+@pytest.fixture(scope="session")
+def mixed_colorshape(tmp_path_factory) -> Path:
+    """16 ColorShape episodes of the mixed policy (many wrong-object contacts)."""
+    out = tmp_path_factory.mktemp("relabel-data") / "cs-mixed"
+    collect(MIXED_COLORSHAPE, out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def default_hipss_model(noisy_default, tmp_path_factory) -> Path:
+    """A HIPSS checkpoint trained briefly on ``noisy_default`` (well above chance, not converged)."""
+    from lanro.datasets.reader import LanroDataset
+    from lanro.relabel.hipss.checkpoint import save_checkpoint
+    from lanro.relabel.hipss.training import HipssTrainConfig, train_hipss
+
+    trained = train_hipss(LanroDataset(noisy_default), HipssTrainConfig(epochs=100, patience=100, seed=0))
+    path = tmp_path_factory.mktemp("models") / "hipss-def"
+    save_checkpoint(
+        trained.model,
+        trained.language,
+        path,
+        {
+            "training": {"dataset_fingerprint": LanroDataset(noisy_default).fingerprint},
+            "validation": trained.validation,
+        },
+    )
+    return path

@@ -1,0 +1,1 @@
+"""Evaluation of trained models: HIPSS instruction predictors (policies follow with the trainer)."""
