@@ -152,3 +152,27 @@ def test_input_as_output_and_missing_input(mixed_colorshape, tmp_path, capsys):
     assert "--out is the input dataset" in capsys.readouterr().err
     assert relabel("--in", tmp_path / "nowhere", "--out", tmp_path / "y") == 1
     assert "no dataset" in capsys.readouterr().err
+
+
+def test_camera_frames_are_copied_into_relabelled_transitions(tmp_path):
+    from lanro.collect.collector import collect
+    from lanro.collect.config import CollectConfig
+
+    config = CollectConfig(
+        mode="default",
+        episodes=2,
+        policy="wrong-object",
+        seed=2,
+        hindsight_prob=1.0,
+        camera="front",
+        camera_height=24,
+        camera_width=32,
+    )
+    collect(config, tmp_path / "cam")
+    assert relabel("--in", tmp_path / "cam", "--out", tmp_path / "cam-heir", "--strategy", "final") == 0
+    source, out = LanroDataset(tmp_path / "cam"), LanroDataset(tmp_path / "cam-heir")
+    assert out.num_episodes == 4
+    for index in (2, 3):
+        record = out.episode(index, images=True)
+        original = source.episode(record.source_episode, images=True)
+        np.testing.assert_array_equal(record.images["front"], original.images["front"][record.source_steps])
