@@ -76,3 +76,28 @@ def _check(signal_step: int, length: int, k: int) -> None:
         raise ValueError(f"signal step {signal_step} outside the episode's steps 0..{length - 1}")
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
+
+
+def sample_steps(
+    strategy: Strategy,
+    signal_steps: np.ndarray,
+    lengths: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """One step per episode, drawn uniformly from that episode's candidates (for replay sampling).
+
+    The candidate sets are those of :func:`candidate_steps`: ``[t, T)`` for ``future``, ``[0, t]`` for
+    ``episode`` and ``[max(0, t - k), t]`` for ``final``. Vectorised over episodes.
+    """
+    signal_steps = np.asarray(signal_steps, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if np.any(signal_steps < 0) or np.any(signal_steps >= lengths):
+        raise ValueError("every signal step must lie inside its episode")
+    if strategy is Strategy.FUTURE:
+        low, high = signal_steps, lengths
+    elif strategy is Strategy.EPISODE:
+        low, high = np.zeros_like(signal_steps), signal_steps + 1
+    else:
+        low, high = np.maximum(0, signal_steps - k), signal_steps + 1
+    return low + np.floor(rng.random(len(signal_steps)) * (high - low)).astype(np.int64)

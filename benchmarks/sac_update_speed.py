@@ -1,0 +1,238 @@
+"""LCSAC update throughput against Stable-Baselines3 SAC and against a minimal PyTorch floor.
+
+    .venv/bin/python benchmarks/sac_update_speed.py [--updates 60] [--repeats 3] [--batch 1024]
+
+Needs stable-baselines3 (``pip install -e '.[bench]'``). All three learn from the same 10,000 real
+transitions (random-policy Default episodes), batch 1024, one torch thread, alternating, best of
+``--repeats``:
+  - ours: ``LcsacAgent.update(EpisodeReplay.sample(...))``, sampling and statistics included;
+  - floor: the same maths on our networks written as a bare loop on one fixed, pre-normalised batch
+    (no sampling, no normaliser, no statistics);
+  - SB3: ``SAC("MlpPolicy")`` with net_arch [256, 256] (two critics, auto entropy) on the flattened
+    observation (state + instruction tokens), ``model.train(gradient_steps, batch_size)``.
+Then the thread check: our update with 1 and 2 torch threads while another process keeps one core
+busy (what env workers do during online training).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from lanro.datasets.episode import EpisodeRecord
+from lanro.env.core import LanroEnv
+from lanro.env.policies import RandomPolicy
+from lanro.train.agent import LcsacAgent, SacConfig, Sizes
+from lanro.train.replay import EpisodeReplay
+
+
+def rollouts(episodes: int) -> list[EpisodeRecord]:
+    """Random-policy Default episodes as records."""
+    env = LanroEnv(mode="default")
+    policy = RandomPolicy()
+    records = []
+    for index in range(episodes):
+        obs, _ = env.reset(seed=index)
+        policy.reset(obs, seed=index)
+        rows = {k: [] for k in ("s", "a", "r", "n", "t", "u", "x")}
+        done = False
+        while not done:
+            action = policy.act(obs)
+            nxt, reward, terminated, truncated, info = env.step(action)
+            for key, value in zip(
+                "sarntux",
+                (
+                    obs["observation"],
+                    action,
+                    reward,
+                    nxt["observation"],
+                    terminated,
+                    truncated,
+                    info["is_success"],
+                ),
+                strict=True,
+            ):
+                rows[key].append(value)
+            done = terminated or truncated
+            obs = nxt
+        n = len(rows["a"])
+        records.append(
+            EpisodeRecord(
+                seed=index,
+                instruction=env.instruction,
+                instruction_tokens=obs["instruction"].astype(np.int64),
+                states=np.array(rows["s"], np.float32),
+                next_states=np.array(rows["n"], np.float32),
+                actions=np.array(rows["a"], np.float32),
+                rewards=np.array(rows["r"], np.float32),
+                terminated=np.array(rows["t"]),
+                truncated=np.array(rows["u"]),
+                success=np.array(rows["x"]),
+                wrong_contact=np.zeros(n, bool),
+                hindsight=np.zeros(n, bool),
+                hindsight_tokens=np.zeros((n, 4), np.int64),
+            )
+        )
+    env.close()
+    return records
+
+
+def ours(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) -> float:
+    """Updates/s of the full agent update with replay sampling."""
+    rng = np.random.default_rng(0)
+    start = time.perf_counter()
+    for _ in range(updates):
+        agent.update(replay.sample(batch, rng))
+    return updates / (time.perf_counter() - start)
+
+
+def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) -> float:
+    """Updates/s of a bare SAC loop on our networks and one fixed batch (the floor)."""
+    b = replay.sample(batch, np.random.default_rng(1))
+    s, n = agent.normaliser.normalise(b.state), agent.normaliser.normalise(b.next_state)
+    g, a, r, d = b.instruction, b.action, b.reward, b.terminated
+    actor, critics, targets = agent.actor, agent.critics, agent.targets
+    log_alpha = agent.log_alpha
+    opt_q, opt_pi, opt_alpha = agent.critic_optimiser, agent.actor_optimiser, agent.alpha_optimiser
+    start = time.perf_counter()
+    for step in range(updates):
+        alpha = log_alpha.detach().exp()
+        with torch.no_grad():
+            na, nlp = actor.sample(n, g)
+            q_next = torch.min(targets[0](n, na, g), targets[1](n, na, g)) - alpha * nlp
+            y = r + 0.98 * (1 - d) * q_next
+        loss_q = F.mse_loss(critics[0](s, a, g), y) + F.mse_loss(critics[1](s, a, g), y)
+        opt_q.zero_grad()
+        loss_q.backward()
+        opt_q.step()
+        pa, lp = actor.sample(s, g)
+        critics.requires_grad_(False)
+        loss_pi = (alpha * lp - torch.min(critics[0](s, pa, g), critics[1](s, pa, g))).mean()
+        critics.requires_grad_(True)
+        opt_pi.zero_grad()
+        loss_pi.backward()
+        opt_pi.step()
+        loss_alpha = -(log_alpha * (lp.detach() - 3.0)).mean()
+        opt_alpha.zero_grad()
+        loss_alpha.backward()
+        opt_alpha.step()
+        if step % 2 == 1:
+            with torch.no_grad():
+                for t, o in zip(targets.parameters(), critics.parameters(), strict=True):
+                    t.mul_(0.95).add_(o, alpha=0.05)
+    return updates / (time.perf_counter() - start)
+
+
+def sb3_model(records: list[EpisodeRecord], batch: int):
+    """An SB3 SAC on the flattened observation with our transitions in its replay buffer."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import configure
+
+    env = gym.wrappers.FlattenObservation(LanroEnv(mode="default"))
+    model = SAC(
+        "MlpPolicy",
+        env,
+        batch_size=batch,
+        buffer_size=20_000,
+        learning_starts=0,
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+    )
+    model.set_logger(configure(folder=None, format_strings=[]))
+    for record in records:
+        tokens = np.broadcast_to(record.instruction_tokens, (record.length, 4)).astype(np.float32)
+        # FlattenObservation orders Dict keys alphabetically: instruction, then observation.
+        obs = np.hstack([tokens, record.states])
+        nxt = np.hstack([tokens, record.next_states])
+        for t in range(record.length):
+            model.replay_buffer.add(
+                obs[t : t + 1],
+                nxt[t : t + 1],
+                record.actions[t : t + 1],
+                record.rewards[t : t + 1],
+                record.terminated[t : t + 1],
+                [{}],
+            )
+    return model
+
+
+def sb3(model, updates: int, batch: int) -> float:
+    """Updates/s of SB3's ``train``."""
+    start = time.perf_counter()
+    model.train(gradient_steps=updates, batch_size=batch)
+    return updates / (time.perf_counter() - start)
+
+
+def _busy(stop) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(10_000))
+
+
+def with_busy_core(function, *args) -> float:
+    """Run ``function`` while another process spins on one core."""
+    context = mp.get_context("spawn")
+    stop = context.Event()
+    process = context.Process(target=_busy, args=(stop,))
+    process.start()
+    time.sleep(0.5)
+    try:
+        return function(*args)
+    finally:
+        stop.set()
+        process.join()
+
+
+def main() -> None:
+    """Run and print the comparison."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--updates", type=int, default=60)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--batch", type=int, default=1024)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    records = rollouts(200)
+    sizes = Sizes(observation=records[0].states.shape[1], action=3, vocabulary=9)
+    replay = EpisodeReplay(20_000, sizes.observation, sizes.action)
+    for record in records:
+        replay.add(record)
+    agent = LcsacAgent(sizes, SacConfig(batch_size=args.batch))
+    agent.normaliser.update(replay.state[: len(replay)])
+    floor_agent = LcsacAgent(sizes, SacConfig(batch_size=args.batch))
+    floor_agent.normaliser.update(replay.state[: len(replay)])
+    model = sb3_model(records, args.batch)
+    for function in (
+        lambda: ours(agent, replay, 5, args.batch),
+        lambda: floor(floor_agent, replay, 5, args.batch),
+        lambda: sb3(model, 5, args.batch),
+    ):
+        function()  # warm-up
+    results = {"ours": [], "floor": [], "sb3": []}
+    for _ in range(args.repeats):
+        results["ours"].append(ours(agent, replay, args.updates, args.batch))
+        results["floor"].append(floor(floor_agent, replay, args.updates, args.batch))
+        results["sb3"].append(sb3(model, args.updates, args.batch))
+    best = {k: max(v) for k, v in results.items()}
+    print(f"batch {args.batch}, 1 torch thread, best of {args.repeats} x {args.updates} updates")
+    print(f"  ours (sampling included) {best['ours']:6.1f} updates/s")
+    print(f"  floor (bare loop)        {best['floor']:6.1f} updates/s")
+    print(f"  Stable-Baselines3 SAC    {best['sb3']:6.1f} updates/s")
+    print(f"  ours / SB3   = {best['ours'] / best['sb3']:.2f} (target >= 1.5)")
+    print(f"  ours / floor = {best['ours'] / best['floor']:.2f} (target >= 0.9)")
+    one = with_busy_core(ours, agent, replay, args.updates, args.batch)
+    torch.set_num_threads(2)
+    two = with_busy_core(ours, agent, replay, max(3, args.updates // 10), args.batch)
+    torch.set_num_threads(1)
+    print(f"with one core busy: 1 thread {one:.1f} updates/s, 2 threads {two:.1f} updates/s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Language-conditioned SAC (LCSAC): one agent, an offline and an online trainer (SPEC §4)."""

@@ -1,0 +1,160 @@
+"""The LCSAC agent (SPEC §4) and its single update step.
+
+The update takes a :class:`Batch` and knows nothing about where it came from (replay buffer, dataset,
+relabelling). Order, as in the usual SAC formulation: critic step on the soft Bellman target from the
+target critics, actor step through the current critics, temperature step towards the target entropy
+(-|A|, when auto-tuned), then every ``target_every`` updates a soft target update by ``tau``. The
+temperature used in an update is the one the previous update tuned.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn.functional as F
+
+from lanro.train.batch import Batch
+from lanro.train.networks import Actor, Critic
+from lanro.train.normaliser import ObservationNormaliser
+
+
+@dataclass(frozen=True)
+class SacConfig:
+    """LCSAC hyperparameters; the defaults are the paper's (SPEC §4) except ``twin_critics``."""
+
+    gamma: float = 0.98
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    alpha_lr: float = 1e-3
+    batch_size: int = 1024
+    tau: float = 0.05
+    target_every: int = 2
+    alpha: float | None = None  # None: auto-tune; a number: fixed temperature
+    initial_alpha: float = 0.2
+    twin_critics: bool = True  # the paper used one critic; two reduce overestimation
+    one_hot: bool = False  # one-hot words instead of learned embeddings (worse in the paper's Table II)
+    bc_weight: float = 0.0  # behaviour cloning term for offline training on narrow data
+    clip_target: bool = True  # clip Bellman targets to the reachable range [-1/(1-gamma), 0]
+
+    def as_dict(self) -> dict:
+        """JSON-ready parameters."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """Sizes of the spaces an agent is built for."""
+
+    observation: int
+    action: int
+    vocabulary: int
+    instruction: int = 4
+
+
+class LcsacAgent:
+    """Actor, critic(s), target critic(s), temperature and observation normaliser."""
+
+    def __init__(self, sizes: Sizes, config: SacConfig, seed: int = 0) -> None:
+        self.sizes, self.config = sizes, config
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
+            count = 2 if config.twin_critics else 1
+            self.critics = torch.nn.ModuleList(
+                Critic(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
+                for _ in range(count)
+            )
+        self.targets = copy.deepcopy(self.critics).requires_grad_(False)
+        self.log_alpha = torch.tensor(
+            [float(torch.log(torch.tensor(config.alpha or config.initial_alpha)))], requires_grad=True
+        )
+        self.target_entropy = -float(sizes.action)
+        self.actor_optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
+        self.critic_optimiser = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr)
+        self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
+        self.normaliser = ObservationNormaliser(sizes.observation)
+        self.generator = torch.Generator().manual_seed(seed + 1)
+        self.updates = 0
+        self.q_min = -1.0 / (1.0 - config.gamma)
+
+    @property
+    def alpha(self) -> float:
+        """The temperature the next update uses."""
+        return float(self.config.alpha) if self.config.alpha is not None else float(self.log_alpha.exp())
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """One gradient step of critic, actor and temperature; returns losses and statistics."""
+        config = self.config
+        state = self.normaliser.normalise(batch.state)
+        next_state = self.normaliser.normalise(batch.next_state)
+        alpha = self.alpha
+        with torch.no_grad():
+            next_action, next_log_prob = self.actor.sample(next_state, batch.instruction, self.generator)
+            next_q = torch.min(
+                torch.stack([t(next_state, next_action, batch.instruction) for t in self.targets]), dim=0
+            ).values
+            target = batch.reward + config.gamma * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
+            if config.clip_target:
+                target = target.clamp(self.q_min, 0.0)
+        q_values = [critic(state, batch.action, batch.instruction) for critic in self.critics]
+        critic_loss = sum(F.mse_loss(q, target) for q in q_values)
+        self.critic_optimiser.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimiser.step()
+
+        action, log_prob = self.actor.sample(state, batch.instruction, self.generator)
+        for critic in self.critics:
+            critic.requires_grad_(False)
+        q_pi = torch.min(
+            torch.stack([c(state, action, batch.instruction) for c in self.critics]), dim=0
+        ).values
+        for critic in self.critics:
+            critic.requires_grad_(True)
+        actor_loss = (alpha * log_prob - q_pi).mean()
+        bc_loss = torch.zeros(())
+        if config.bc_weight > 0:
+            bc_loss = F.mse_loss(self.actor.deterministic(state, batch.instruction), batch.action)
+            actor_loss = actor_loss + config.bc_weight * bc_loss
+        self.actor_optimiser.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optimiser.step()
+
+        alpha_loss = torch.zeros(())
+        if config.alpha is None:
+            alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+            self.alpha_optimiser.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_optimiser.step()
+
+        self.updates += 1
+        if self.updates % config.target_every == 0:
+            self.soft_update()
+        return {
+            "critic_loss": float(critic_loss),
+            "actor_loss": float(actor_loss),
+            "alpha_loss": float(alpha_loss),
+            "bc_loss": float(bc_loss),
+            "alpha": alpha,
+            "q": float(q_values[0].mean()),
+            "entropy": float(-log_prob.mean()),
+        }
+
+    @torch.no_grad()
+    def soft_update(self) -> None:
+        """target <- (1 - tau) target + tau online."""
+        tau = self.config.tau
+        for target, online in zip(self.targets.parameters(), self.critics.parameters(), strict=True):
+            target.mul_(1.0 - tau).add_(online, alpha=tau)
+
+    @torch.no_grad()
+    def act(self, observation, instruction, deterministic: bool = False, generator=None):
+        """Actions (numpy, in [-1, 1]) for a batch of raw observations and instruction tokens."""
+        obs = self.normaliser.normalise(
+            torch.as_tensor(observation, dtype=torch.float32).reshape(-1, self.sizes.observation)
+        )
+        tokens = torch.as_tensor(instruction, dtype=torch.int64).reshape(obs.shape[0], -1)
+        if deterministic:
+            return self.actor.deterministic(obs, tokens).numpy()
+        return self.actor.sample(obs, tokens, generator)[0].numpy()

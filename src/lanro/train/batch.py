@@ -1,0 +1,43 @@
+"""A batch of transitions for one SAC update, independent of where it came from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Raw (unnormalised) observations; ``terminated`` is a true end of the task (never the time limit)."""
+
+    state: torch.Tensor  # (B, D) float32
+    instruction: torch.Tensor  # (B, L) int64
+    action: torch.Tensor  # (B, A) float32
+    reward: torch.Tensor  # (B,) float32
+    next_state: torch.Tensor  # (B, D) float32
+    terminated: torch.Tensor  # (B,) float32, 1.0 where the episode truly ended
+
+    @classmethod
+    def from_numpy(
+        cls,
+        state: np.ndarray,
+        instruction: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        next_state: np.ndarray,
+        terminated: np.ndarray,
+    ) -> Batch:
+        """Wrap numpy arrays (no copy where dtypes already match)."""
+        return cls(
+            state=torch.from_numpy(np.ascontiguousarray(state, dtype=np.float32)),
+            instruction=torch.from_numpy(np.ascontiguousarray(instruction, dtype=np.int64)),
+            action=torch.from_numpy(np.ascontiguousarray(action, dtype=np.float32)),
+            reward=torch.from_numpy(np.ascontiguousarray(reward, dtype=np.float32)),
+            next_state=torch.from_numpy(np.ascontiguousarray(next_state, dtype=np.float32)),
+            terminated=torch.from_numpy(np.ascontiguousarray(terminated, dtype=np.float32)),
+        )
+
+    def __len__(self) -> int:
+        return self.state.shape[0]

@@ -1,0 +1,189 @@
+"""An episode replay buffer for the online trainer, with hindsight relabelling on copies at sampling
+time (SPEC §2): stored transitions are never modified.
+
+Transitions live in preallocated arrays; episodes are stored contiguously and the oldest are evicted
+first once ``capacity`` transitions are held. Each episode may carry a hindsight instruction (the
+expert's, or a HIPSS prediction filled in later) and the step that achieved it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lanro.datasets.episode import NO_STEP, EpisodeRecord
+from lanro.relabel.strategies import REWARD_ACHIEVED, REWARD_OTHER, Strategy, relabel_rewards, sample_steps
+from lanro.train.batch import Batch
+
+
+@dataclass(frozen=True)
+class HindsightSampling:
+    """How relabelled transitions enter batches: strategy and rewards of SPEC §2, at most ``ratio`` of a
+    batch (the reference trainer's 25 % cap)."""
+
+    strategy: Strategy = Strategy.FUTURE
+    k: int = 2
+    ratio: float = 0.25
+    reward_achieved: float = REWARD_ACHIEVED
+    reward_other: float = REWARD_OTHER
+
+
+class EpisodeReplay:
+    """FIFO replay of whole episodes, sampled uniformly by transition."""
+
+    def __init__(self, capacity: int, observation_size: int, action_size: int, instruction_length: int = 4):
+        if capacity < 1:
+            raise ValueError(f"replay capacity must be positive, got {capacity}")
+        self.capacity = capacity
+        self.state = np.zeros((capacity, observation_size), dtype=np.float32)
+        self.next_state = np.zeros((capacity, observation_size), dtype=np.float32)
+        self.action = np.zeros((capacity, action_size), dtype=np.float32)
+        self.reward = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=np.float32)
+        self.instruction = np.zeros((capacity, instruction_length), dtype=np.int64)
+        self.success = np.zeros(capacity, dtype=bool)
+        # Per live episode, in insertion order.
+        self.starts: list[int] = []
+        self.lengths: list[int] = []
+        self.expert_step: list[int] = []
+        self.expert_tokens: list[np.ndarray] = []
+        self.contact_step: list[int] = []
+        self.predicted_tokens: list[np.ndarray | None] = []
+        self.episode_ids: list[int] = []
+        self._cursor = 0
+        self._next_id = 0
+        self.transitions_added = 0
+
+    def __len__(self) -> int:
+        return int(sum(self.lengths))
+
+    @property
+    def num_episodes(self) -> int:
+        """Episodes currently held."""
+        return len(self.starts)
+
+    def add(self, record: EpisodeRecord) -> int:
+        """Store an episode (evicting the oldest as needed); returns its id."""
+        n = record.length
+        if n > self.capacity:
+            raise ValueError(f"an episode of {n} transitions does not fit a replay of {self.capacity}")
+        if self._cursor + n > self.capacity:
+            self._cursor = 0
+        start, stop = self._cursor, self._cursor + n
+        self._evict(start, stop)
+        self.state[start:stop] = record.states
+        self.next_state[start:stop] = record.next_states
+        self.action[start:stop] = record.actions
+        self.reward[start:stop] = record.rewards
+        self.terminated[start:stop] = record.terminated
+        self.instruction[start:stop] = record.instruction_tokens
+        self.success[start:stop] = record.success
+        step = record.hindsight_step
+        self.starts.append(start)
+        self.lengths.append(n)
+        self.expert_step.append(step)
+        self.expert_tokens.append(
+            record.hindsight_tokens[step].copy() if step != NO_STEP else np.zeros(4, np.int64)
+        )
+        self.contact_step.append(record.wrong_contact_step)
+        self.predicted_tokens.append(None)
+        self.episode_ids.append(self._next_id)
+        self._next_id += 1
+        self._cursor = stop
+        self.transitions_added += n
+        return self.episode_ids[-1]
+
+    def _evict(self, start: int, stop: int) -> None:
+        keep = [
+            i
+            for i, (s, n) in enumerate(zip(self.starts, self.lengths, strict=True))
+            if s + n <= start or s >= stop
+        ]
+        if len(keep) == len(self.starts):
+            return
+        for name in (
+            "starts",
+            "lengths",
+            "expert_step",
+            "expert_tokens",
+            "contact_step",
+            "predicted_tokens",
+            "episode_ids",
+        ):
+            values = getattr(self, name)
+            setattr(self, name, [values[i] for i in keep])
+
+    def set_predictions(self, positions: list[int], tokens: np.ndarray) -> None:
+        """Attach HIPSS predictions to the live episodes at ``positions``."""
+        for position, words in zip(positions, tokens, strict=True):
+            self.predicted_tokens[position] = np.asarray(words, dtype=np.int64)
+
+    def episode_states(self, position: int, end: int) -> np.ndarray:
+        """States o_0..o_end and the next state of transition ``end`` of a live episode (for HIPSS)."""
+        start = self.starts[position]
+        return np.vstack([self.state[start : start + end + 1], self.next_state[start + end]])
+
+    def hindsight_sources(
+        self, use_expert: bool, use_predictions: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions, steps, tokens) of the live episodes that have a hindsight instruction; the expert's
+        words take precedence over a prediction for the same episode."""
+        positions, steps, tokens = [], [], []
+        for i in range(len(self.starts)):
+            if use_expert and self.expert_step[i] != NO_STEP:
+                positions.append(i)
+                steps.append(self.expert_step[i])
+                tokens.append(self.expert_tokens[i])
+            elif use_predictions and self.predicted_tokens[i] is not None:
+                positions.append(i)
+                steps.append(self.contact_step[i])
+                tokens.append(self.predicted_tokens[i])
+        if not positions:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.int64)
+        return np.array(positions), np.array(steps, dtype=np.int64), np.stack(tokens)
+
+    def sample(
+        self,
+        batch_size: int,
+        rng: np.random.Generator,
+        hindsight: HindsightSampling | None = None,
+        sources: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> Batch:
+        """A batch of copies: uniform transitions, plus up to ``hindsight.ratio`` relabelled ones drawn
+        from ``sources`` (see :meth:`hindsight_sources`)."""
+        if not self.starts:
+            raise ValueError("the replay buffer is empty")
+        relabelled = 0
+        if hindsight is not None and sources is not None and len(sources[0]):
+            relabelled = round(batch_size * hindsight.ratio)
+        starts = np.asarray(self.starts)
+        lengths = np.asarray(self.lengths)
+        cumulative = np.cumsum(lengths)
+        picks = rng.integers(0, cumulative[-1], size=batch_size - relabelled)
+        episode = np.searchsorted(cumulative, picks, side="right")
+        index = starts[episode] + picks - (cumulative[episode] - lengths[episode])
+        state = self.state[index]
+        next_state = self.next_state[index]
+        action = self.action[index]
+        reward = self.reward[index]
+        terminated = self.terminated[index]
+        instruction = self.instruction[index]
+        if relabelled:
+            positions, steps, tokens = sources
+            chosen = rng.integers(0, len(positions), size=relabelled)
+            episodes = positions[chosen]
+            at = sample_steps(hindsight.strategy, steps[chosen], lengths[episodes], hindsight.k, rng)
+            rows = starts[episodes] + at
+            state = np.concatenate([state, self.state[rows]])
+            next_state = np.concatenate([next_state, self.next_state[rows]])
+            action = np.concatenate([action, self.action[rows]])
+            reward = np.concatenate(
+                [
+                    reward,
+                    relabel_rewards(at, steps[chosen], hindsight.reward_achieved, hindsight.reward_other),
+                ]
+            )
+            terminated = np.concatenate([terminated, np.zeros(relabelled, dtype=np.float32)])
+            instruction = np.concatenate([instruction, tokens[chosen]])
+        return Batch.from_numpy(state, instruction, action, reward, next_state, terminated)
