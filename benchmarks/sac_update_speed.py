@@ -28,6 +28,7 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.env.core import LanroEnv
 from lanro.env.policies import RandomPolicy
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
+from lanro.train.networks import Instructions
 from lanro.train.replay import EpisodeReplay
 
 
@@ -95,8 +96,8 @@ def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) ->
     """Updates/s of a bare SAC loop on our networks and one fixed batch (the floor)."""
     b = replay.sample(batch, np.random.default_rng(1))
     s, n = agent.normaliser.normalise(b.state), agent.normaliser.normalise(b.next_state)
-    g, a, r, d = b.instruction, b.action, b.reward, b.terminated
-    actor, critics, targets = agent.actor, agent.critics, agent.targets
+    g, a, r, d = Instructions(b.instruction), b.action, b.reward, b.terminated
+    actor, critics, targets = agent.actor, agent.critics.members, agent.targets.members
     log_alpha = agent.log_alpha
     opt_q, opt_pi, opt_alpha = agent.critic_optimiser, agent.actor_optimiser, agent.alpha_optimiser
     start = time.perf_counter()
@@ -146,11 +147,21 @@ def sb3_model(records: list[EpisodeRecord], batch: int):
         seed=0,
     )
     model.set_logger(configure(folder=None, format_strings=[]))
+    space = env.env.observation_space
     for record in records:
-        tokens = np.broadcast_to(record.instruction_tokens, (record.length, 4)).astype(np.float32)
-        # FlattenObservation orders Dict keys alphabetically: instruction, then observation.
-        obs = np.hstack([tokens, record.states])
-        nxt = np.hstack([tokens, record.next_states])
+        # FlattenObservation one-hot encodes the instruction tokens (MultiDiscrete) before the state.
+        obs = np.stack(
+            [
+                gym.spaces.flatten(space, {"instruction": record.instruction_tokens, "observation": s})
+                for s in record.states
+            ]
+        )
+        nxt = np.stack(
+            [
+                gym.spaces.flatten(space, {"instruction": record.instruction_tokens, "observation": s})
+                for s in record.next_states
+            ]
+        )
         for t in range(record.length):
             model.replay_buffer.add(
                 obs[t : t + 1],

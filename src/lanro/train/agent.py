@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 
 from lanro.train.batch import Batch
-from lanro.train.networks import Actor, Critic
+from lanro.train.networks import Actor, Critics, Instructions
 from lanro.train.normaliser import ObservationNormaliser
 
 
@@ -62,18 +62,15 @@ class LcsacAgent:
             torch.manual_seed(seed)
             self.actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
             count = 2 if config.twin_critics else 1
-            self.critics = torch.nn.ModuleList(
-                Critic(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
-                for _ in range(count)
-            )
+            self.critics = Critics(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
         self.log_alpha = torch.tensor(
             [float(torch.log(torch.tensor(config.alpha or config.initial_alpha)))], requires_grad=True
         )
         self.target_entropy = -float(sizes.action)
-        self.actor_optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
-        self.critic_optimiser = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr)
-        self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
+        self.actor_optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
+        self.critic_optimiser = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
+        self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, fused=True)
         self.normaliser = ObservationNormaliser(sizes.observation)
         self.generator = torch.Generator().manual_seed(seed + 1)
         self.updates = 0
@@ -82,7 +79,11 @@ class LcsacAgent:
     @property
     def alpha(self) -> float:
         """The temperature the next update uses."""
-        return float(self.config.alpha) if self.config.alpha is not None else float(self.log_alpha.exp())
+        return (
+            float(self.config.alpha)
+            if self.config.alpha is not None
+            else float(self.log_alpha.detach().exp())
+        )
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step of critic, actor and temperature; returns losses and statistics."""
@@ -90,32 +91,27 @@ class LcsacAgent:
         state = self.normaliser.normalise(batch.state)
         next_state = self.normaliser.normalise(batch.next_state)
         alpha = self.alpha
+        instructions = Instructions(batch.instruction)
         with torch.no_grad():
-            next_action, next_log_prob = self.actor.sample(next_state, batch.instruction, self.generator)
-            next_q = torch.min(
-                torch.stack([t(next_state, next_action, batch.instruction) for t in self.targets]), dim=0
-            ).values
+            next_action, next_log_prob = self.actor.sample(next_state, instructions, self.generator)
+            next_q = self.targets(next_state, next_action, instructions).min(dim=0).values
             target = batch.reward + config.gamma * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
             if config.clip_target:
                 target = target.clamp(self.q_min, 0.0)
-        q_values = [critic(state, batch.action, batch.instruction) for critic in self.critics]
-        critic_loss = sum(F.mse_loss(q, target) for q in q_values)
+        q_values = self.critics(state, batch.action, instructions)
+        critic_loss = F.mse_loss(q_values, target.expand_as(q_values), reduction="none").mean(dim=1).sum()
         self.critic_optimiser.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optimiser.step()
 
-        action, log_prob = self.actor.sample(state, batch.instruction, self.generator)
-        for critic in self.critics:
-            critic.requires_grad_(False)
-        q_pi = torch.min(
-            torch.stack([c(state, action, batch.instruction) for c in self.critics]), dim=0
-        ).values
-        for critic in self.critics:
-            critic.requires_grad_(True)
+        action, log_prob = self.actor.sample(state, instructions, self.generator)
+        self.critics.requires_grad_(False)
+        q_pi = self.critics(state, action, instructions).min(dim=0).values
+        self.critics.requires_grad_(True)
         actor_loss = (alpha * log_prob - q_pi).mean()
         bc_loss = torch.zeros(())
         if config.bc_weight > 0:
-            bc_loss = F.mse_loss(self.actor.deterministic(state, batch.instruction), batch.action)
+            bc_loss = F.mse_loss(self.actor.deterministic(state, instructions), batch.action)
             actor_loss = actor_loss + config.bc_weight * bc_loss
         self.actor_optimiser.zero_grad(set_to_none=True)
         actor_loss.backward()
@@ -132,13 +128,13 @@ class LcsacAgent:
         if self.updates % config.target_every == 0:
             self.soft_update()
         return {
-            "critic_loss": float(critic_loss),
-            "actor_loss": float(actor_loss),
-            "alpha_loss": float(alpha_loss),
-            "bc_loss": float(bc_loss),
+            "critic_loss": float(critic_loss.detach()),
+            "actor_loss": float(actor_loss.detach()),
+            "alpha_loss": float(alpha_loss.detach()),
+            "bc_loss": float(bc_loss.detach()),
             "alpha": alpha,
-            "q": float(q_values[0].mean()),
-            "entropy": float(-log_prob.mean()),
+            "q": float(q_values[0].mean().detach()),
+            "entropy": float(-log_prob.mean().detach()),
         }
 
     @torch.no_grad()
@@ -154,7 +150,7 @@ class LcsacAgent:
         obs = self.normaliser.normalise(
             torch.as_tensor(observation, dtype=torch.float32).reshape(-1, self.sizes.observation)
         )
-        tokens = torch.as_tensor(instruction, dtype=torch.int64).reshape(obs.shape[0], -1)
+        tokens = Instructions(torch.as_tensor(instruction, dtype=torch.int64).reshape(obs.shape[0], -1))
         if deterministic:
             return self.actor.deterministic(obs, tokens).numpy()
         return self.actor.sample(obs, tokens, generator)[0].numpy()

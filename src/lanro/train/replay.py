@@ -8,7 +8,9 @@ expert's, or a HIPSS prediction filled in later) and the step that achieved it.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -187,3 +189,49 @@ class EpisodeReplay:
             terminated = np.concatenate([terminated, np.zeros(relabelled, dtype=np.float32)])
             instruction = np.concatenate([instruction, tokens[chosen]])
         return Batch.from_numpy(state, instruction, action, reward, next_state, terminated)
+
+
+ARRAYS = ("state", "next_state", "action", "reward", "terminated", "instruction", "success")
+
+
+def save_replay(replay: EpisodeReplay, directory: Path) -> None:
+    """Write the buffer's used region as ``.npy`` arrays (no pickles) and its episode index as JSON."""
+    directory.mkdir(parents=True)
+    used = max((s + n for s, n in zip(replay.starts, replay.lengths, strict=True)), default=0)
+    for name in ARRAYS:
+        np.save(directory / f"{name}.npy", getattr(replay, name)[:used], allow_pickle=False)
+    index = {
+        "capacity": replay.capacity,
+        "cursor": replay._cursor,
+        "next_id": replay._next_id,
+        "transitions_added": replay.transitions_added,
+        "starts": replay.starts,
+        "lengths": replay.lengths,
+        "expert_step": replay.expert_step,
+        "expert_tokens": [t.tolist() for t in replay.expert_tokens],
+        "contact_step": replay.contact_step,
+        "predicted_tokens": [None if t is None else t.tolist() for t in replay.predicted_tokens],
+        "episode_ids": replay.episode_ids,
+    }
+    (directory / "episodes.json").write_text(json.dumps(index), encoding="utf-8")
+
+
+def load_replay(directory: Path) -> EpisodeReplay:
+    """Inverse of :func:`save_replay`."""
+    index = json.loads((directory / "episodes.json").read_text(encoding="utf-8"))
+    arrays = {name: np.load(directory / f"{name}.npy", allow_pickle=False) for name in ARRAYS}
+    replay = EpisodeReplay(
+        index["capacity"], arrays["state"].shape[1], arrays["action"].shape[1], arrays["instruction"].shape[1]
+    )
+    for name, values in arrays.items():
+        getattr(replay, name)[: len(values)] = values
+    replay._cursor, replay._next_id = index["cursor"], index["next_id"]
+    replay.transitions_added = index["transitions_added"]
+    replay.starts, replay.lengths = index["starts"], index["lengths"]
+    replay.expert_step, replay.contact_step = index["expert_step"], index["contact_step"]
+    replay.expert_tokens = [np.array(t, dtype=np.int64) for t in index["expert_tokens"]]
+    replay.predicted_tokens = [
+        None if t is None else np.array(t, dtype=np.int64) for t in index["predicted_tokens"]
+    ]
+    replay.episode_ids = index["episode_ids"]
+    return replay

@@ -88,10 +88,13 @@ def split(count: int, validation_ratio: float, seed: int) -> tuple[np.ndarray, n
 class SequenceBatcher:
     """Pads sequences of one dataset into tensors, reading the state columns once."""
 
-    def __init__(self, dataset: LanroDataset) -> None:
-        self.states = dataset.column(s.STATE)
-        self.next_states = dataset.column(s.NEXT_STATE)
-        self.bounds = dataset.episode_bounds
+    def __init__(self, dataset: LanroDataset | None = None, *, arrays: tuple | None = None) -> None:
+        if arrays is not None:  # (states, next_states, episode starts), e.g. from a replay buffer
+            self.states, self.next_states, self.bounds = arrays
+        else:
+            self.states = dataset.column(s.STATE)
+            self.next_states = dataset.column(s.NEXT_STATE)
+            self.bounds = dataset.episode_bounds
 
     def observation_statistics(self, sequences: Sequences) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and std of every observation in ``sequences`` (for the model's normaliser)."""

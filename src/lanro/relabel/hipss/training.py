@@ -20,6 +20,7 @@ from torch import nn
 
 from lanro.datasets.reader import LanroDataset
 from lanro.env.language import PAD_TOKEN, Language
+from lanro.env.layout import ObservationLayout
 from lanro.relabel.hipss.augment import SymmetryAugmenter
 from lanro.relabel.hipss.grammar import slot_mask
 from lanro.relabel.hipss.metrics import instruction_metrics
@@ -27,6 +28,7 @@ from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
 from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences, split, success_sequences
 
 PREDICT_BATCH = 512
+MIN_SEQUENCES = 10
 
 
 @dataclass(frozen=True)
@@ -104,30 +106,51 @@ def train_hipss(
     on_epoch: Callable[[dict], None] | None = None,
 ) -> TrainedHipss:
     """Train on ``dataset``'s successful episodes; raise ValueError when there are too few of them."""
-    language = dataset.language()
     sequences = success_sequences(dataset)
-    if len(sequences) < 10:
+    if len(sequences) < MIN_SEQUENCES:
         raise ValueError(
-            f"{dataset.path} has {len(sequences)} successful episodes; HIPSS needs at least 10 "
+            f"{dataset.path} has {len(sequences)} successful episodes; HIPSS needs at least {MIN_SEQUENCES} "
             "(collect more episodes, or with a better policy such as noisy-expert)"
         )
     train_index, validation_index = split(len(sequences), config.validation_ratio, config.seed)
-    train, validation = sequences.subset(train_index), sequences.subset(validation_index)
-    batcher = SequenceBatcher(dataset)
+    return train_on_sequences(
+        SequenceBatcher(dataset),
+        sequences.subset(train_index),
+        sequences.subset(validation_index),
+        dataset.language(),
+        dataset.layout(),
+        config,
+        on_epoch,
+    )
+
+
+def train_on_sequences(
+    batcher: SequenceBatcher,
+    train: Sequences,
+    validation: Sequences,
+    language: Language,
+    layout: ObservationLayout,
+    config: HipssTrainConfig,
+    on_epoch: Callable[[dict], None] | None = None,
+    model: HipssModel | None = None,
+) -> TrainedHipss:
+    """Train on given sequences (from a dataset or a replay buffer); ``model`` continues training an
+    existing network (its normaliser kept) instead of a fresh one."""
     architecture = HipssArchitecture(
-        observation_size=dataset.shapes.state,
+        observation_size=layout.size,
         vocabulary_size=language.size,
-        instruction_length=dataset.shapes.instruction,
+        instruction_length=train.targets.shape[1],
         hidden=config.hidden,
     )
     rng = np.random.default_rng([config.seed, 0x41])
-    augmenter = SymmetryAugmenter(dataset.layout(), language) if config.augment else None
+    augmenter = SymmetryAugmenter(layout, language) if config.augment else None
     loss_fn = nn.CrossEntropyLoss(ignore_index=PAD_TOKEN)
     started = time.perf_counter()
     with torch_threads(config.threads), torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
-        model = HipssModel(architecture)
-        model.set_normaliser(*batcher.observation_statistics(train))
+        if model is None:
+            model = HipssModel(architecture)
+            model.set_normaliser(*batcher.observation_statistics(train))
         optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
         best: tuple[float, float] = (-1.0, -1.0)
         best_state, best_metrics, best_epoch = None, {}, 0

@@ -1,0 +1,68 @@
+"""Batches for the offline trainer from one or more datasets, read through ``lanro.datasets``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+from lanro.train.batch import Batch
+
+MUST_AGREE = ("mode", "vocabulary", "observation_size", "num_objects")
+
+
+class DatasetSource:
+    """Every transition of the datasets as flat arrays. ``terminated`` comes from ``next.done`` only: a
+    50-step truncation is not a termination, so its next state is bootstrapped."""
+
+    def __init__(self, datasets: list[LanroDataset]) -> None:
+        if not datasets:
+            raise DatasetError("give at least one --dataset")
+        first = datasets[0]
+        for other in datasets[1:]:
+            for key in MUST_AGREE:
+                if first.content.get(key) != other.content.get(key):
+                    raise DatasetError(
+                        f"cannot train on {first.path} and {other.path} together: {key} differs "
+                        f"({first.content.get(key)!r} vs {other.content.get(key)!r})"
+                    )
+        parts = [d.transitions() for d in datasets]
+        self.datasets = datasets
+        self.state = np.concatenate([p["state"] for p in parts])
+        self.next_state = np.concatenate([p["next_state"] for p in parts])
+        self.action = np.concatenate([p["action"] for p in parts])
+        self.reward = np.concatenate([p["reward"] for p in parts])
+        self.terminated = np.concatenate([p["terminated"] for p in parts]).astype(np.float32)
+        self.instruction = np.concatenate([p["instruction"] for p in parts])
+        self.method = np.concatenate([p["method"] for p in parts])
+        self.relabelled = np.flatnonzero(self.method != 0)
+        self.original = np.flatnonzero(self.method == 0)
+
+    def __len__(self) -> int:
+        return len(self.reward)
+
+    @property
+    def content(self) -> dict:
+        """The first dataset's content metadata (environment, mode, vocabulary)."""
+        return self.datasets[0].content
+
+    def sample(self, batch_size: int, rng: np.random.Generator, relabel_ratio: float | None = None) -> Batch:
+        """Uniform transitions; with ``relabel_ratio`` exactly that share comes from relabelled ones."""
+        if relabel_ratio is None or not len(self.relabelled):
+            index = rng.integers(0, len(self), size=batch_size)
+        else:
+            count = round(batch_size * relabel_ratio)
+            index = np.concatenate(
+                [
+                    self.original[rng.integers(0, len(self.original), size=batch_size - count)],
+                    self.relabelled[rng.integers(0, len(self.relabelled), size=count)],
+                ]
+            )
+        return Batch.from_numpy(
+            self.state[index],
+            self.instruction[index],
+            self.action[index],
+            self.reward[index],
+            self.next_state[index],
+            self.terminated[index],
+        )

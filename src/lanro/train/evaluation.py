@@ -1,0 +1,57 @@
+"""Deterministic evaluation of a policy in the environment: success at the last step (the paper's
+measure), on seeds disjoint from training."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lanro.collect.config import episode_seed
+from lanro.collect.rollout import rollout
+from lanro.env import LanroEnv
+
+EVAL_SEED_BASE = 1_000_003  # evaluation episode seeds derive from this, never from a training seed
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Outcome of ``episodes`` evaluation episodes."""
+
+    episodes: int
+    success_rate: float
+    mean_return: float
+    wrong_contact_rate: float
+    steps: int
+
+    def as_dict(self) -> dict:
+        """JSON-ready fields."""
+        return {
+            "eval_episodes": self.episodes,
+            "eval_success": self.success_rate,
+            "eval_return": self.mean_return,
+            "eval_wrong_contact": self.wrong_contact_rate,
+        }
+
+
+def evaluation_seeds(count: int, round_index: int = 0) -> list[int]:
+    """Seeds of one evaluation round (the same every run, disjoint from training episode seeds)."""
+    return [episode_seed(EVAL_SEED_BASE + round_index, i) for i in range(count)]
+
+
+def evaluate(env: LanroEnv, policy, seeds: list[int]) -> EvalResult:
+    """Run one episode per seed with ``policy`` (which should be deterministic)."""
+    successes, returns, contacts, steps = [], [], [], 0
+    for seed in seeds:
+        record = rollout(env, policy, seed)
+        successes.append(record.is_success)
+        returns.append(float(record.rewards.sum()))
+        contacts.append(bool(record.wrong_contact.any()))
+        steps += record.length
+    return EvalResult(
+        episodes=len(seeds),
+        success_rate=float(np.mean(successes)),
+        mean_return=float(np.mean(returns)),
+        wrong_contact_rate=float(np.mean(contacts)),
+        steps=steps,
+    )

@@ -1,0 +1,95 @@
+"""HIPSS trained alongside online RL on the run's own successful episodes (SPEC §3, Algorithm 1).
+
+After each epoch the model is trained further on the successful episodes in the replay buffer (1 in 5
+held out by episode id, so the split is stable as the buffer grows). Once its held-out free-running
+meaning accuracy passes the gate it becomes active: it predicts the instruction of every episode with a
+wrong-object contact, and those predictions feed relabelling at sampling time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lanro.datasets.episode import NO_STEP
+from lanro.env.language import Language
+from lanro.env.layout import ObservationLayout
+from lanro.relabel.hipss.model import HipssModel
+from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences
+from lanro.relabel.hipss.training import HipssTrainConfig, predict, train_on_sequences
+from lanro.train.replay import EpisodeReplay
+
+MIN_TRAIN_EPISODES = 40
+
+
+@dataclass
+class HipssCompanion:
+    """The model, whether it passed the gate, and its latest held-out metrics."""
+
+    language: Language
+    layout: ObservationLayout
+    gate: float = 0.7
+    config: HipssTrainConfig = field(default_factory=lambda: HipssTrainConfig(epochs=20, patience=20))
+    model: HipssModel | None = None
+    active: bool = False
+    validation: dict = field(default_factory=dict)
+    trainings: int = 0
+
+    def _batcher(self, replay: EpisodeReplay) -> SequenceBatcher:
+        return SequenceBatcher(arrays=(replay.state, replay.next_state, np.asarray(replay.starts)))
+
+    def successes(self, replay: EpisodeReplay) -> tuple[Sequences, np.ndarray]:
+        """Sequences of the live episodes that succeeded, and their episode ids."""
+        positions, ends, targets, ids = [], [], [], []
+        for position, (start, length) in enumerate(zip(replay.starts, replay.lengths, strict=True)):
+            hits = np.flatnonzero(replay.success[start : start + length])
+            if len(hits):
+                positions.append(position)
+                ends.append(hits[0])
+                targets.append(replay.instruction[start])
+                ids.append(replay.episode_ids[position])
+        if not positions:
+            return Sequences(
+                np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.int64)
+            ), np.zeros(0)
+        return Sequences(np.array(positions), np.array(ends), np.stack(targets)), np.array(ids)
+
+    def train(self, replay: EpisodeReplay) -> bool:
+        """Train on the buffer's successes (if enough); returns whether the model is active."""
+        sequences, ids = self.successes(replay)
+        held_out = ids % 5 == 0
+        if len(sequences) < MIN_TRAIN_EPISODES or held_out.sum() < 5:
+            return self.active
+        config = HipssTrainConfig(**{**self.config.as_dict(), "seed": self.config.seed + self.trainings})
+        trained = train_on_sequences(
+            self._batcher(replay),
+            sequences.subset(np.flatnonzero(~held_out)),
+            sequences.subset(np.flatnonzero(held_out)),
+            self.language,
+            self.layout,
+            config,
+            model=self.model,
+        )
+        self.trainings += 1
+        self.model, self.validation = trained.model, trained.validation
+        self.active = self.active or trained.validation["meaning"] >= self.gate
+        return self.active
+
+    def label(self, replay: EpisodeReplay, positions: list[int] | None = None) -> int:
+        """Predict instructions for live episodes with a wrong-object contact (all, or ``positions``);
+        returns how many were labelled."""
+        if not self.active or self.model is None:
+            return 0
+        candidates = range(replay.num_episodes) if positions is None else positions
+        chosen = [p for p in candidates if replay.contact_step[p] != NO_STEP]
+        if not chosen:
+            return 0
+        sequences = Sequences(
+            np.array(chosen),
+            np.array([replay.contact_step[p] for p in chosen]),
+            np.zeros((len(chosen), 4), np.int64),
+        )
+        tokens = predict(self.model, self._batcher(replay), sequences, self.language)
+        replay.set_predictions(chosen, tokens)
+        return len(chosen)

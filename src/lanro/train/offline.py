@@ -1,0 +1,118 @@
+"""The offline trainer: LCSAC updates on batches drawn from datasets, evaluated in the environment."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from lanro.datasets.reader import LanroDataset
+from lanro.env import LanroEnv
+from lanro.relabel.hipss.training import torch_threads
+from lanro.train.agent import LcsacAgent, SacConfig, Sizes
+from lanro.train.checkpoint import load_agent, save_agent
+from lanro.train.dataset_source import DatasetSource
+from lanro.train.evaluation import evaluate, evaluation_seeds
+from lanro.train.policy import AgentPolicy
+from lanro.train.run_dir import RunDirectory, RunError
+
+
+@dataclass(frozen=True)
+class OfflineConfig:
+    """What ``lanro-train --offline`` runs."""
+
+    datasets: tuple[str, ...]
+    steps: int = 20_000
+    eval_every: int = 2_000
+    eval_episodes: int = 20
+    seed: int = 0
+    threads: int = 2  # no env workers run beside the offline learner
+    relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
+    sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=2.5))
+
+    def as_dict(self) -> dict:
+        """JSON-ready, for the run's config.json."""
+        return {"trainer": "offline", **asdict(self), "datasets": list(self.datasets)}
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> OfflineConfig:
+        """Inverse of :meth:`as_dict`."""
+        fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets")}
+        return cls(datasets=tuple(payload["datasets"]), sac=SacConfig(**payload["sac"]), **fields)
+
+
+def eval_env(content: dict) -> LanroEnv:
+    """The environment a dataset was collected in (the expert signal is irrelevant for evaluation)."""
+    kwargs = {
+        k: v for k, v in content.get("env_kwargs", {}).items() if k not in ("render_width", "render_height")
+    }
+    kwargs["hindsight_prob"] = 0.0
+    return LanroEnv(**kwargs)
+
+
+def train_offline(
+    config: OfflineConfig,
+    run: RunDirectory,
+    resume: bool = False,
+    on_update: Callable[[int, dict | None], None] | None = None,
+) -> dict:
+    """Train (or continue training) and return the last metrics row."""
+    source = DatasetSource([LanroDataset(path) for path in config.datasets])
+    content = source.content
+    sizes = Sizes(
+        observation=source.state.shape[1],
+        action=source.action.shape[1],
+        vocabulary=len(content["vocabulary"]),
+    )
+    rng = np.random.default_rng([config.seed, 0x0FF])
+    if resume and run.has_checkpoint():
+        agent, _ = load_agent(run.agent_path)
+        progress = run.progress()
+        rng.bit_generator.state = progress["sampler"]
+        started_at = progress["updates"]
+        run.truncate_metrics(started_at)
+    else:
+        if resume:
+            raise RunError(f"{run.path} has no checkpoint yet: start it again without --resume")
+        agent = LcsacAgent(sizes, config.sac, seed=config.seed)
+        agent.normaliser.update(source.state)
+        started_at = 0
+    env = eval_env(content)
+    last: dict = {}
+    clock = time.perf_counter()
+    with torch_threads(config.threads):
+        for update in range(started_at + 1, config.steps + 1):
+            losses = agent.update(source.sample(config.sac.batch_size, rng, config.relabel_ratio))
+            row = None
+            if update % config.eval_every == 0 or update == config.steps:
+                round_index = update // config.eval_every
+                result = evaluate(
+                    env,
+                    AgentPolicy(agent.actor, agent.normaliser, True),
+                    evaluation_seeds(config.eval_episodes, round_index),
+                )
+                row = {
+                    "updates": update,
+                    "env_steps": 0,
+                    "transitions": len(source),
+                    **result.as_dict(),
+                    **losses,
+                    "seconds": round(time.perf_counter() - clock, 1),
+                }
+                run.log(row)
+                meta = {
+                    "vocabulary": content["vocabulary"],
+                    "mode": content["mode"],
+                    "env_kwargs": content.get("env_kwargs", {}),
+                }
+                run.write_checkpoint(
+                    lambda directory, meta=meta: save_agent(agent, directory / "agent", meta),
+                    {"updates": update, "env_steps": 0, "sampler": rng.bit_generator.state},
+                )
+                last = row
+            if on_update is not None:
+                on_update(update, row)
+    env.close()
+    return last

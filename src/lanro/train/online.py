@@ -1,0 +1,335 @@
+"""The online trainer: the paper's loop (SPEC §4, Algorithm 1) with rollout worker processes.
+
+Per epoch ``cycles`` cycles; per cycle every worker rolls out ``episodes_per_worker`` episodes with the
+current stochastic policy, the episodes enter the replay buffer, then ``updates_per_cycle`` updates run.
+After each epoch: HIPSS training (hindsight modes with HIPSS), a deterministic evaluation on seeds
+disjoint from training, one metrics row and a checkpoint. Environment steps count training episodes
+only (evaluation steps are reported apart).
+
+Hindsight: ``none``; ``heir`` (the environment's expert signal, gated by ``hindsight_prob``);
+``hipss`` (HIPSS predictions once the model passes its gate); ``heir+hipss`` (expert labels from the
+start, HIPSS labels for the other contacts once it passes). Relabelling happens on copies at sampling
+time, at most ``relabel_ratio`` of each batch.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lanro.collect.config import episode_seed
+from lanro.collect.shards import load_shard, save_shard, shard_path
+from lanro.datasets import schema as s
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+from lanro.datasets.writer import DatasetWriter
+from lanro.env.language import Language
+from lanro.env.layout import ObservationLayout
+from lanro.env.modes import Mode
+from lanro.env.registration import paper_env_id
+from lanro.relabel.hipss.checkpoint import load_checkpoint, save_checkpoint
+from lanro.relabel.hipss.training import torch_threads
+from lanro.relabel.strategies import Strategy
+from lanro.train.agent import LcsacAgent, SacConfig, Sizes
+from lanro.train.checkpoint import load_agent, save_agent
+from lanro.train.evaluation import evaluation_seeds
+from lanro.train.hipss_companion import HipssCompanion
+from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
+from lanro.train.run_dir import RunDirectory, RunError
+from lanro.train.workers import PolicySnapshot, RolloutWorkers
+
+HINDSIGHT_MODES = ("none", "heir", "hipss", "heir+hipss")
+RECORD_SHARDS = "record-shards"
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """What ``lanro-train --online`` runs (defaults: what learns well on a 2-core machine)."""
+
+    mode: str = "default"
+    num_objects: int = 2
+    hindsight: str = "none"
+    hindsight_prob: float = 0.25  # the paper's share of episodes that can give the expert signal
+    workers: int = 2
+    epochs: int = 20
+    cycles: int = 50
+    episodes_per_worker: int = 2
+    updates_per_cycle: int = 30
+    eval_episodes: int = 20
+    replay_size: int = 1_000_000
+    strategy: str = "future"
+    k: int = 2
+    relabel_ratio: float = 0.25
+    hipss_gate: float = 0.7
+    prefill: tuple[str, ...] = ()
+    record: str | None = None
+    seed: int = 0
+    threads: int = 1  # env workers share the cores: more learner threads spin-wait and collapse
+    sac: SacConfig = field(default_factory=SacConfig)
+
+    def __post_init__(self) -> None:
+        if self.hindsight not in HINDSIGHT_MODES:
+            raise ValueError(f"--hindsight {self.hindsight!r}: choose one of {', '.join(HINDSIGHT_MODES)}")
+        Mode.parse(self.mode)
+        Strategy.parse(self.strategy)
+        for name in ("epochs", "cycles", "episodes_per_worker", "eval_episodes", "replay_size", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
+        if self.workers < 0:
+            raise ValueError("--workers must be 0 (roll out in the learner) or more")
+
+    @property
+    def uses_expert(self) -> bool:
+        """Whether the expert signal feeds relabelling."""
+        return self.hindsight in ("heir", "heir+hipss")
+
+    @property
+    def uses_hipss(self) -> bool:
+        """Whether HIPSS is trained alongside."""
+        return self.hindsight in ("hipss", "heir+hipss")
+
+    def env_kwargs(self) -> dict:
+        """Keyword arguments of the training environment."""
+        return {
+            "mode": Mode.parse(self.mode).value,
+            "num_objects": self.num_objects,
+            "hindsight_prob": self.hindsight_prob if self.uses_expert else 0.0,
+        }
+
+    def as_dict(self) -> dict:
+        """JSON-ready, for the run's config.json."""
+        return {"trainer": "online", **asdict(self), "prefill": list(self.prefill)}
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> OnlineConfig:
+        """Inverse of :meth:`as_dict`."""
+        fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "prefill")}
+        return cls(prefill=tuple(payload.get("prefill", ())), sac=SacConfig(**payload["sac"]), **fields)
+
+
+@dataclass
+class OnlineState:
+    """Everything the loop carries between epochs (saved with every checkpoint)."""
+
+    agent: LcsacAgent
+    replay: EpisodeReplay
+    rng: np.random.Generator
+    companion: HipssCompanion | None
+    epoch: int = 0
+    next_episode: int = 0
+    env_steps: int = 0
+    eval_steps: int = 0
+
+
+def _prefill(replay: EpisodeReplay, agent: LcsacAgent, paths: tuple[str, ...], language: Language) -> int:
+    added = 0
+    for path in paths:
+        dataset = LanroDataset(path)
+        if (
+            list(dataset.vocabulary) != list(language.vocabulary)
+            or dataset.shapes.state != agent.sizes.observation
+        ):
+            raise DatasetError(
+                f"--prefill {path}: collected in mode {dataset.content.get('mode')!r}, which does not match "
+                f"the run's mode {language.mode.value!r}: prefill with a dataset of the same mode"
+            )
+        for index in np.flatnonzero(dataset.episodes["method"] == s.ORIGINAL):
+            record = dataset.episode(int(index))
+            replay.add(record)
+            agent.normaliser.update(record.states)
+            added += 1
+    return added
+
+
+def _fresh_state(
+    config: OnlineConfig, sizes: Sizes, language: Language, layout: ObservationLayout
+) -> OnlineState:
+    agent = LcsacAgent(sizes, config.sac, seed=config.seed)
+    replay = EpisodeReplay(config.replay_size, sizes.observation, sizes.action, sizes.instruction)
+    _prefill(replay, agent, config.prefill, language)
+    companion = HipssCompanion(language, layout, gate=config.hipss_gate) if config.uses_hipss else None
+    return OnlineState(agent, replay, np.random.default_rng([config.seed, 0x0A1]), companion)
+
+
+def _save(run: RunDirectory, state: OnlineState, config: OnlineConfig, language: Language) -> None:
+    def write(directory: Path) -> None:
+        meta = {
+            "vocabulary": list(language.vocabulary),
+            "mode": language.mode.value,
+            "env_kwargs": config.env_kwargs(),
+        }
+        save_agent(state.agent, directory / "agent", meta)
+        save_replay(state.replay, directory / "replay")
+        if state.companion is not None and state.companion.model is not None:
+            save_checkpoint(
+                state.companion.model,
+                language,
+                directory / "hipss",
+                {
+                    "validation": state.companion.validation,
+                    "active": state.companion.active,
+                    "trainings": state.companion.trainings,
+                },
+            )
+
+    run.write_checkpoint(
+        write,
+        {
+            "epoch": state.epoch,
+            "next_episode": state.next_episode,
+            "env_steps": state.env_steps,
+            "eval_steps": state.eval_steps,
+            "updates": state.agent.updates,
+            "sampler": state.rng.bit_generator.state,
+        },
+    )
+
+
+def _load(
+    run: RunDirectory, config: OnlineConfig, language: Language, layout: ObservationLayout
+) -> OnlineState:
+    agent, _ = load_agent(run.agent_path)
+    progress = run.progress()
+    rng = np.random.default_rng()
+    rng.bit_generator.state = progress["sampler"]
+    companion = None
+    if config.uses_hipss:
+        companion = HipssCompanion(language, layout, gate=config.hipss_gate)
+        if (run.latest / "hipss").is_dir():
+            checkpoint = load_checkpoint(run.latest / "hipss")
+            companion.model, companion.validation = checkpoint.model, checkpoint.meta["validation"]
+            companion.active, companion.trainings = checkpoint.meta["active"], checkpoint.meta["trainings"]
+    run.truncate_metrics(progress["updates"])
+    return OnlineState(
+        agent,
+        load_replay(run.latest / "replay"),
+        rng,
+        companion,
+        progress["epoch"],
+        progress["next_episode"],
+        progress["env_steps"],
+        progress["eval_steps"],
+    )
+
+
+def write_recording(run: RunDirectory, config: OnlineConfig, language: Language, sizes: Sizes) -> Path:
+    """Assemble the run's recorded training episodes into a dataset at ``config.record``."""
+    shards = sorted((run.path / RECORD_SHARDS).glob("*.npz"))
+    content = {
+        "env_id": paper_env_id(Mode.parse(config.mode), hindsight=config.uses_expert),
+        "env_kwargs": config.env_kwargs(),
+        "mode": Mode.parse(config.mode).value,
+        "num_objects": config.num_objects,
+        "vocabulary": list(language.vocabulary),
+        "observation_size": sizes.observation,
+        "source": {"kind": "train-online", "hindsight": config.hindsight, "seed": config.seed},
+        "parents": [],
+    }
+    metadata = {
+        "content": content,
+        "created": {"command": "lanro-train --online --record", "run": str(run.path)},
+    }
+    with DatasetWriter(
+        config.record, s.Shapes(state=sizes.observation, action=sizes.action), metadata, overwrite=True
+    ) as writer:
+        for shard in shards:
+            for record in load_shard(shard):
+                writer.add(record)
+        return writer.close()
+
+
+def train_online(
+    config: OnlineConfig,
+    run: RunDirectory,
+    resume: bool = False,
+    on_cycle: Callable[[OnlineState, dict | None], None] | None = None,
+) -> dict:
+    """Train (or continue) for ``config.epochs`` epochs; returns the last metrics row."""
+    mode = Mode.parse(config.mode)
+    language = Language(mode)
+    layout = ObservationLayout(mode, config.num_objects)
+    sizes = Sizes(observation=layout.size, action=3, vocabulary=language.size)
+    if resume:
+        if not run.has_checkpoint():
+            raise RunError(f"{run.path} has no checkpoint yet: start it again without --resume")
+        state = _load(run, config, language, layout)
+    else:
+        state = _fresh_state(config, sizes, language, layout)
+    sampling = HindsightSampling(Strategy.parse(config.strategy), config.k, config.relabel_ratio)
+    per_cycle = max(config.workers, 1) * config.episodes_per_worker
+    last: dict = {}
+    clock = time.perf_counter()
+    with (
+        RolloutWorkers(config.workers, config.env_kwargs(), sizes, config.sac.one_hot) as workers,
+        torch_threads(config.threads),
+    ):
+        while state.epoch < config.epochs:
+            losses: dict = {}
+            for _ in range(config.cycles):
+                jobs = [
+                    (i, episode_seed(config.seed, i))
+                    for i in range(state.next_episode, state.next_episode + per_cycle)
+                ]
+                records = workers.run(PolicySnapshot.of(state.agent.actor, state.agent.normaliser), jobs)
+                if config.record:
+                    save_shard(shard_path(run.path / RECORD_SHARDS, state.next_episode), records)
+                for record in records:
+                    state.replay.add(record)
+                    state.agent.normaliser.update(record.states)
+                    state.env_steps += record.length
+                state.next_episode += per_cycle
+                if state.companion is not None and state.companion.active:
+                    newest = state.replay.num_episodes
+                    state.companion.label(state.replay, list(range(newest - len(records), newest)))
+                sources = state.replay.hindsight_sources(
+                    use_expert=config.uses_expert,
+                    use_predictions=state.companion is not None and state.companion.active,
+                )
+                hindsight = sampling if config.hindsight != "none" else None
+                for _ in range(config.updates_per_cycle):
+                    losses = state.agent.update(
+                        state.replay.sample(config.sac.batch_size, state.rng, hindsight, sources)
+                    )
+                if on_cycle is not None:
+                    on_cycle(state, None)
+            state.epoch += 1
+            hipss_row = {}
+            if state.companion is not None:
+                state.companion.train(state.replay)
+                labelled = state.companion.label(state.replay)
+                hipss_row = {
+                    "hipss_active": state.companion.active,
+                    "hipss_meaning": state.companion.validation.get("meaning"),
+                    "hipss_labelled": labelled,
+                }
+            eval_jobs = list(enumerate(evaluation_seeds(config.eval_episodes, state.epoch)))
+            evaluation = workers.run(
+                PolicySnapshot.of(state.agent.actor, state.agent.normaliser), eval_jobs, deterministic=True
+            )
+            state.eval_steps += sum(r.length for r in evaluation)
+            row = {
+                "epoch": state.epoch,
+                "env_steps": state.env_steps,
+                "updates": state.agent.updates,
+                "episodes": state.next_episode,
+                "eval_success": float(np.mean([r.is_success for r in evaluation])),
+                "eval_return": float(np.mean([r.rewards.sum() for r in evaluation])),
+                "eval_wrong_contact": float(np.mean([r.wrong_contact.any() for r in evaluation])),
+                "eval_steps": state.eval_steps,
+                "relabel_sources": len(sources[0]),
+                **hipss_row,
+                **losses,
+                "seconds": round(time.perf_counter() - clock, 1),
+            }
+            run.log(row)
+            _save(run, state, config, language)
+            last = row
+            if on_cycle is not None:
+                on_cycle(state, row)
+    if config.record:
+        write_recording(run, config, language, sizes)
+    return last
