@@ -276,6 +276,7 @@ def train_online(
                 ]
                 records = workers.run(PolicySnapshot.of(state.agent.actor, state.agent.normaliser), jobs)
                 if config.record:
+                    (run.path / RECORD_SHARDS).mkdir(exist_ok=True)
                     save_shard(shard_path(run.path / RECORD_SHARDS, state.next_episode), records)
                 for record in records:
                     state.replay.add(record)

@@ -1,0 +1,155 @@
+"""`lanro-train` end to end on real data and the real environment: offline, online, resume, record."""
+
+import json
+
+import pytest
+
+from lanro.datasets.reader import LanroDataset
+from lanro.train.checkpoint import load_agent
+from lanro.train.cli import main
+from lanro.train.run_dir import RunDirectory
+
+OFFLINE = [
+    "--steps",
+    "60",
+    "--eval-every",
+    "30",
+    "--eval-episodes",
+    "2",
+    "--batch-size",
+    "128",
+    "--threads",
+    "1",
+]
+ONLINE = [
+    "--cycles",
+    "2",
+    "--episodes-per-worker",
+    "1",
+    "--updates-per-cycle",
+    "3",
+    "--batch-size",
+    "64",
+    "--eval-episodes",
+    "2",
+    "--replay-size",
+    "5000",
+    "--threads",
+    "1",
+]
+
+
+def metrics(path):
+    return [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_offline_writes_a_reloadable_checkpoint_and_is_deterministic(noisy_default, tmp_path):
+    for name in ("a", "b"):
+        assert (
+            main(["--offline", "--dataset", str(noisy_default), *OFFLINE, "--out", str(tmp_path / name)]) == 0
+        )
+    rows_a, rows_b = metrics(tmp_path / "a"), metrics(tmp_path / "b")
+    assert [r["updates"] for r in rows_a] == [30, 60]
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert strip(rows_a) == strip(rows_b)
+    agent, meta = load_agent(RunDirectory(tmp_path / "a").agent_path)
+    assert agent.updates == 60 and meta["vocabulary"] == LanroDataset(noisy_default).vocabulary
+    config = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert config["trainer"] == "offline" and config["sac"]["bc_weight"] == 2.5
+
+
+def test_offline_resume_continues_exactly(noisy_default, tmp_path):
+    straight = tmp_path / "straight"
+    assert main(["--offline", "--dataset", str(noisy_default), *OFFLINE, "--out", str(straight)]) == 0
+    split = tmp_path / "split"
+    first = [*OFFLINE]
+    first[1] = "30"
+    assert main(["--offline", "--dataset", str(noisy_default), *first, "--out", str(split)]) == 0
+    config = json.loads((split / "config.json").read_text())
+    config["steps"] = 60
+    (split / "config.json").write_text(json.dumps(config))
+    assert main(["--resume", str(split)]) == 0
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert strip(metrics(split)) == strip(metrics(straight))
+
+
+@pytest.mark.parametrize("hindsight", ["none", "heir", "hipss", "heir+hipss"])
+def test_online_runs_end_to_end(hindsight, tmp_path):
+    out = tmp_path / hindsight
+    args = [
+        "--online",
+        "--mode",
+        "default",
+        "--hindsight",
+        hindsight,
+        "--hindsight-prob",
+        "1",
+        "--epochs",
+        "2",
+    ]
+    assert main([*args, *ONLINE, "--workers", "1", "--out", str(out)]) == 0
+    rows = metrics(out)
+    assert [r["epoch"] for r in rows] == [1, 2]
+    assert rows[-1]["env_steps"] == 2 * 2 * 1 * 50 and rows[-1]["updates"] == 2 * 2 * 3
+    assert 0.0 <= rows[-1]["eval_success"] <= 1.0
+    if hindsight.startswith("hipss") or hindsight.endswith("hipss"):
+        assert "hipss_active" in rows[-1]
+
+
+def test_online_resume_continues_the_step_count(tmp_path):
+    out = tmp_path / "run"
+    base = ["--online", "--mode", "default", *ONLINE, "--workers", "0"]
+    assert main([*base, "--epochs", "1", "--out", str(out)]) == 0
+    assert main(["--resume", str(out), "--epochs", "2"]) == 0
+    rows = metrics(out)
+    assert [r["epoch"] for r in rows] == [1, 2]
+    assert [r["env_steps"] for r in rows] == [100, 200]
+    assert [r["updates"] for r in rows] == [6, 12]
+    straight = tmp_path / "straight"
+    assert main([*base, "--epochs", "2", "--out", str(straight)]) == 0
+    assert [r["eval_success"] for r in metrics(straight)] == [r["eval_success"] for r in rows]
+    assert metrics(straight)[-1]["critic_loss"] == pytest.approx(rows[-1]["critic_loss"], rel=1e-6)
+
+
+def test_online_prefill_and_record(noisy_default, tmp_path):
+    out, recorded = tmp_path / "run", tmp_path / "recorded"
+    args = ["--online", "--mode", "default", *ONLINE, "--workers", "0", "--epochs", "1"]
+    assert (
+        main(
+            [
+                *args,
+                "--replay-size",
+                "20000",
+                "--prefill",
+                str(noisy_default),
+                "--record",
+                str(recorded),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    dataset = LanroDataset(recorded)
+    assert dataset.num_episodes == 2 and dataset.content["source"]["kind"] == "train-online"
+    assert dataset.recompute_fingerprint() == dataset.fingerprint
+    replay = json.loads((out / "checkpoints" / "latest" / "replay" / "episodes.json").read_text())
+    assert len(replay["starts"]) == LanroDataset(noisy_default).num_episodes + 2
+
+
+def test_errors(noisy_default, tmp_path, capsys):
+    assert main(["--offline", "--out", str(tmp_path / "x")]) == 2
+    assert "--offline needs at least one --dataset" in capsys.readouterr().err
+    assert main(["--resume", str(tmp_path / "nothing")]) == 1
+    assert "not a run directory" in capsys.readouterr().err
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "keep.txt").write_text("mine")
+    assert main(["--offline", "--dataset", str(noisy_default), "--out", str(tmp_path / "taken")]) == 1
+    assert "already exists" in capsys.readouterr().err
+    assert (tmp_path / "taken" / "keep.txt").read_text() == "mine"
+    args = ["--online", "--mode", "colorshape", *ONLINE, "--workers", "0", "--epochs", "1"]
+    assert main([*args, "--prefill", str(noisy_default), "--out", str(tmp_path / "y")]) == 1
+    assert "does not match the run's mode" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--online", "--hindsight", "sometimes", "--out", str(tmp_path / "z")])
+    assert exit_info.value.code == 2 and "invalid choice" in capsys.readouterr().err
