@@ -1,0 +1,101 @@
+"""The episode replay buffer: eviction, uniform sampling, relabelling on copies at sampling time."""
+
+import numpy as np
+
+from lanro.datasets.episode import EpisodeRecord
+from lanro.relabel.strategies import Strategy
+from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
+
+GOAL, HINDSIGHT = np.array([8, 7, 5, 6]), np.array([8, 7, 1, 6])
+
+
+def episode(value, length=10, signal=None):
+    flags = np.zeros(length, dtype=bool)
+    tokens = np.zeros((length, 4), dtype=np.int64)
+    if signal is not None:
+        flags[signal] = True
+        tokens[signal] = HINDSIGHT
+    column = np.full((length, 4), float(value), dtype=np.float32)
+    column[:, 1] = np.arange(length)
+    return EpisodeRecord(
+        seed=value,
+        instruction="touch the red square",
+        instruction_tokens=GOAL.copy(),
+        states=column,
+        next_states=column + 1,
+        actions=np.zeros((length, 3), np.float32),
+        rewards=np.full(length, -1.0, np.float32),
+        terminated=np.zeros(length, bool),
+        truncated=np.arange(length) == length - 1,
+        success=np.zeros(length, bool),
+        wrong_contact=flags.copy(),
+        hindsight=flags,
+        hindsight_tokens=tokens,
+    )
+
+
+def test_oldest_episodes_are_evicted_first():
+    replay = EpisodeReplay(30, 4, 3)
+    for value in range(5):
+        replay.add(episode(value))
+    assert replay.num_episodes == 3 and len(replay) == 30
+    held = sorted({int(v) for v in replay.state[:30, 0]})
+    assert held == [2, 3, 4]
+
+
+def test_uniform_sampling_covers_every_transition():
+    replay = EpisodeReplay(100, 4, 3)
+    for value in range(3):
+        replay.add(episode(value))
+    batch = replay.sample(6000, np.random.default_rng(0))
+    pairs = {(int(s[0]), int(s[1])) for s in batch.state.numpy()}
+    assert len(pairs) == 30
+    np.testing.assert_array_equal(batch.next_state.numpy(), batch.state.numpy() + 1)
+
+
+def test_relabelled_samples_are_copies_with_the_hindsight_goal():
+    replay = EpisodeReplay(100, 4, 3)
+    replay.add(episode(0))
+    replay.add(episode(1, signal=6))
+    stored_rewards = replay.reward.copy()
+    sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
+    assert sources[0].tolist() == [1] and sources[1].tolist() == [6]
+    sampling = HindsightSampling(Strategy.FUTURE, k=2, ratio=0.25)
+    batch = replay.sample(400, np.random.default_rng(1), sampling, sources)
+    tokens = batch.instruction.numpy()
+    relabelled = (tokens == HINDSIGHT).all(axis=1)
+    assert relabelled.sum() == 100 and relabelled[300:].all()
+    steps = batch.state.numpy()[relabelled, 1]
+    assert steps.min() >= 6 and steps.max() <= 9 and (batch.state.numpy()[relabelled, 0] == 1).all()
+    rewards = batch.reward.numpy()[relabelled]
+    np.testing.assert_array_equal(rewards, np.where(steps == 6, 0.0, -0.9).astype(np.float32))
+    np.testing.assert_array_equal(replay.reward, stored_rewards)
+    assert (replay.instruction[:20] == GOAL).all()
+
+
+def test_predictions_fill_in_where_the_expert_said_nothing():
+    replay = EpisodeReplay(100, 4, 3)
+    silent = episode(0)
+    silent.wrong_contact[3] = True
+    replay.add(silent)
+    replay.add(episode(1, signal=6))
+    replay.set_predictions([0], np.array([[8, 7, 3, 6]]))
+    positions, steps, tokens = replay.hindsight_sources(use_expert=True, use_predictions=True)
+    assert positions.tolist() == [0, 1] and steps.tolist() == [3, 6]
+    assert tokens.tolist() == [[8, 7, 3, 6], HINDSIGHT.tolist()]
+    assert replay.hindsight_sources(use_expert=False, use_predictions=True)[0].tolist() == [0]
+
+
+def test_save_and_load_round_trip(tmp_path):
+    replay = EpisodeReplay(25, 4, 3)
+    for value in range(3):
+        replay.add(episode(value, signal=2))
+    save_replay(replay, tmp_path / "replay")
+    loaded = load_replay(tmp_path / "replay")
+    assert loaded.starts == replay.starts and loaded.episode_ids == replay.episode_ids
+    a = replay.sample(50, np.random.default_rng(3))
+    b = loaded.sample(50, np.random.default_rng(3))
+    np.testing.assert_array_equal(a.state.numpy(), b.state.numpy())
+    loaded.add(episode(9))
+    replay.add(episode(9))
+    assert loaded.starts == replay.starts
