@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import os
 import sys
+import time
 
 from tqdm import tqdm
 
@@ -139,16 +140,22 @@ def run_online(args: argparse.Namespace, run: RunDirectory, config: OnlineConfig
     bar = progress_bar(config.epochs * per_epoch, "step", f"train online {config.mode}")
     state_seen = {"steps": run.progress()["env_steps"] if resume and run.has_checkpoint() else 0}
     bar.update(state_seen["steps"])
-    latest = {"eval": "-"}
+    latest = {"eval": "-", "clock": time.perf_counter(), "updates": None}
 
     def on_cycle(state, row: dict | None) -> None:
         bar.update(state.env_steps - state_seen["steps"])
         state_seen["steps"] = state.env_steps
         if row is not None:
             latest["eval"] = f"{row['eval_success']:.2f}"
-        rate = bar.format_dict.get("rate") or 0.0
+        now = time.perf_counter()
+        if latest["updates"] is None:
+            latest["updates"] = state.agent.updates
+        rate = (state.agent.updates - latest["updates"]) / max(now - latest["clock"], 1e-9)
         bar.set_postfix(
-            updates=state.agent.updates, eval_success=latest["eval"], steps_per_s=f"{rate:.0f}", refresh=False
+            updates=state.agent.updates,
+            updates_per_s=f"{rate:.1f}",
+            eval_success=latest["eval"],
+            refresh=False,
         )
 
     try:
