@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-
-from tqdm import tqdm
 
 from lanro.collect.collector import collect
 from lanro.collect.config import CollectConfig
@@ -14,6 +11,7 @@ from lanro.datasets.errors import DatasetError
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
+from lanro.progress import progress_bar
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -103,13 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lanro-collect: error: {error}", file=sys.stderr)
         return 2
     counts = {"episodes": 0, "successes": 0}
-    bar = tqdm(
-        total=config.episodes,
-        unit="ep",
-        desc=f"collect {config.mode}",
-        dynamic_ncols=True,
-        disable=os.environ.get("LANRO_NO_PROGRESS") == "1",
-    )
+    bar = progress_bar(config.episodes, "ep", f"collect {config.mode}")
 
     def progress(success: bool, signal: bool) -> None:
         counts["episodes"] += 1

@@ -4,7 +4,6 @@ renamed into place only when complete (readers never see half a dataset)."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -13,6 +12,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from lanro.atomic import replace_directory
 from lanro.datasets import schema as s
 from lanro.datasets.columns import record_columns
 from lanro.datasets.episode import EpisodeRecord
@@ -288,12 +288,7 @@ class DatasetWriter:
                 raise DatasetError(
                     f"{self.out} appeared while writing: choose another --out or pass --overwrite"
                 )
-            trash = self.out.parent / f".{self.out.name}.replaced-{uuid.uuid4().hex[:8]}"
-            os.replace(self.out, trash)
-            os.replace(self.tmp, self.out)
-            shutil.rmtree(trash)
-        else:
-            os.replace(self.tmp, self.out)
+        replace_directory(self.tmp, self.out)
 
     def abort(self) -> None:
         """Discard everything written so far."""

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
-
-from tqdm import tqdm
 
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+from lanro.progress import progress_bar
 from lanro.relabel.hindsight import RelabelConfig
 from lanro.relabel.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
 from lanro.relabel.hipss.metrics import format_metrics, instruction_metrics
@@ -111,11 +109,6 @@ def fail(message: str, code: int = 1) -> int:
     return code
 
 
-def progress_disabled() -> bool:
-    """Whether progress bars are switched off (``LANRO_NO_PROGRESS=1``)."""
-    return os.environ.get("LANRO_NO_PROGRESS") == "1"
-
-
 def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -> HipssCheckpoint:
     """Train HIPSS on the source's successful episodes and save it."""
     config = HipssTrainConfig(
@@ -125,9 +118,7 @@ def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -
         seed=args.seed,
         threads=args.threads,
     )
-    bar = tqdm(
-        total=config.epochs, unit="epoch", desc="train HIPSS", dynamic_ncols=True, disable=progress_disabled()
-    )
+    bar = progress_bar(config.epochs, "epoch", "train HIPSS")
 
     def on_epoch(row: dict) -> None:
         bar.update(1)
@@ -247,13 +238,7 @@ def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: Relab
                 f"gate {args.gate}: collect more successful episodes, train longer (--epochs), or pass "
                 "--force to relabel anyway"
             )
-    bar = tqdm(
-        total=source.num_episodes,
-        unit="ep",
-        desc=f"relabel {args.method}",
-        dynamic_ncols=True,
-        disable=progress_disabled(),
-    )
+    bar = progress_bar(source.num_episodes, "ep", f"relabel {args.method}")
     try:
         return relabel_dataset(
             source,

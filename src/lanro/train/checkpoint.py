@@ -7,15 +7,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import uuid
 from dataclasses import asdict
 from pathlib import Path
 
 import torch
 from safetensors.torch import load_file, save_file
 
+from lanro.atomic import write_directory
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 
 WEIGHTS_FILE, CONFIG_FILE = "agent.safetensors", "agent.json"
@@ -66,22 +64,12 @@ def save_agent(agent: LcsacAgent, path: str | Path, meta: dict) -> str:
         "optimiser_groups": {name: getattr(agent, name).state_dict()["param_groups"] for name in OPTIMISERS},
         **meta,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.writing-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    try:
-        save_file(tensors, str(tmp / WEIGHTS_FILE))
-        (tmp / CONFIG_FILE).write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
-        if path.exists():
-            trash = path.parent / f".{path.name}.replaced-{uuid.uuid4().hex[:8]}"
-            os.replace(path, trash)
-            os.replace(tmp, path)
-            shutil.rmtree(trash)
-        else:
-            os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    def write(directory: Path) -> None:
+        save_file(tensors, str(directory / WEIGHTS_FILE))
+        (directory / CONFIG_FILE).write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+
+    write_directory(path, write)
     return fingerprint
 
 

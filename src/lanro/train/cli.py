@@ -8,10 +8,9 @@ import os
 import sys
 import time
 
-from tqdm import tqdm
-
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
+from lanro.progress import progress_bar
 from lanro.relabel.hipss.checkpoint import CheckpointError
 from lanro.train.agent import SacConfig
 from lanro.train.checkpoint import AgentCheckpointError
@@ -104,17 +103,6 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     if args.preset == "paper":
         config = dataclasses.replace(config, twin_critics=False, clip_target=False)
     return config
-
-
-def progress_bar(total: int, unit: str, desc: str) -> tqdm:
-    """A progress bar (off with ``LANRO_NO_PROGRESS=1``)."""
-    return tqdm(
-        total=total,
-        unit=unit,
-        desc=desc,
-        dynamic_ncols=True,
-        disable=os.environ.get("LANRO_NO_PROGRESS") == "1",
-    )
 
 
 def run_offline(args: argparse.Namespace, run: RunDirectory, config: OfflineConfig, resume: bool) -> dict:

@@ -11,9 +11,10 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import uuid
 from collections.abc import Callable
 from pathlib import Path
+
+from lanro.atomic import write_directory
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINTS = "config.json", "metrics.jsonl", "checkpoints"
 
@@ -77,23 +78,12 @@ class RunDirectory:
     def write_checkpoint(self, write: Callable[[Path], None], progress: dict) -> None:
         """Build a checkpoint with ``write(directory)`` in a temporary directory, add ``progress.json``,
         then swap it in for ``latest``: a crash leaves the previous checkpoint intact."""
-        root = self.path / CHECKPOINTS
-        root.mkdir(exist_ok=True)
-        tmp = root / f".writing-{uuid.uuid4().hex[:8]}"
-        tmp.mkdir()
-        try:
-            write(tmp)
-            self._write_json(tmp / "progress.json", progress)
-            if self.latest.exists():
-                trash = root / f".replaced-{uuid.uuid4().hex[:8]}"
-                os.replace(self.latest, trash)
-                os.replace(tmp, self.latest)
-                shutil.rmtree(trash)
-            else:
-                os.replace(tmp, self.latest)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+
+        def build(directory: Path) -> None:
+            write(directory)
+            self._write_json(directory / "progress.json", progress)
+
+        write_directory(self.latest, build)
 
     def progress(self) -> dict:
         """The counters saved with the newest checkpoint."""

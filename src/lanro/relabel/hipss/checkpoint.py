@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 from safetensors.torch import load_file, save_file
 
+from lanro.atomic import write_directory
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
@@ -88,22 +86,12 @@ def save_checkpoint(
         "vocabulary": vocabulary,
         **extra,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.writing-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    try:
-        save_file(state, str(tmp / WEIGHTS_FILE))
-        (tmp / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-        if path.exists():
-            trash = path.parent / f".{path.name}.replaced-{uuid.uuid4().hex[:8]}"
-            os.replace(path, trash)
-            os.replace(tmp, path)
-            shutil.rmtree(trash)
-        else:
-            os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    def write(directory: Path) -> None:
+        save_file(state, str(directory / WEIGHTS_FILE))
+        (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+
+    write_directory(path, write)
     return HipssCheckpoint(model=model, language=language, meta=meta, path=path)
 
 
