@@ -1,5 +1,7 @@
-"""``lanro-eval``: measure trained models. ``--hipss MODEL --dataset DATA`` reports a HIPSS model's
-free-running accuracy (exact, per slot, meaning) and its colour and shape confusion."""
+"""``lanro-eval``: measure trained models.
+
+``--policy RUN --mode M --episodes N`` evaluates an LCSAC policy in the environment; ``--hipss MODEL
+--dataset DATA`` reports a HIPSS model's free-running accuracy and its colour and shape confusion."""
 
 from __future__ import annotations
 
@@ -12,9 +14,11 @@ from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.eval.hipss_eval import evaluate_hipss
+from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
 from lanro.relabel.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.hipss.metrics import format_metrics
 from lanro.relabel.hipss.training import torch_threads
+from lanro.train.checkpoint import load_agent
 
 PROG = "lanro-eval"
 
@@ -23,11 +27,20 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line of ``lanro-eval``."""
     parser = argparse.ArgumentParser(
         prog=PROG,
-        description="Evaluate a trained HIPSS model on a dataset of its mode.",
-        epilog="example: lanro-eval --hipss runs/hipss-cs-noisy --dataset data/cs-other --out evals/hipss-cs",
+        description="Evaluate a trained LCSAC policy in the environment, or a HIPSS model on a dataset.",
+        epilog="examples:\n"
+        "  lanro-eval --policy runs/cs-hipss-1 --mode colorshape --episodes 200\n"
+        "  lanro-eval --hipss runs/hipss-cs-noisy --dataset data/cs-other --out evals/hipss-cs",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--hipss", required=True, help="HIPSS model directory (saved by lanro-relabel)")
-    parser.add_argument("--dataset", required=True, help="dataset (path or name under --root)")
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--policy", help="a run directory (its latest checkpoint) or a checkpoint directory")
+    what.add_argument("--hipss", help="HIPSS model directory (saved by lanro-relabel)")
+    parser.add_argument("--dataset", help="with --hipss: dataset (path or name under --root)")
+    parser.add_argument("--mode", help="with --policy: instruction mode (default: the one it was trained in)")
+    parser.add_argument("--episodes", type=int, default=200, help="with --policy: evaluation episodes")
+    parser.add_argument("--num-objects", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed set (disjoint from training)")
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     parser.add_argument("--out", help="eval directory to write summary.json into")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
@@ -57,17 +70,42 @@ def print_table(report: dict) -> None:
     print(f"  colour confusions: {', '.join(mistakes) if mistakes else 'none'}")
 
 
+def print_policy_table(report: dict) -> None:
+    """The readable policy summary."""
+    low, high = report["success_ci95"]
+    print(
+        f"policy {report['checkpoint']} [{report['fingerprint']}] in {report['mode']} "
+        f"(trained in {report['trained_mode']}), {report['episodes']} episodes"
+    )
+    print(f"  success at the last step  {report['success_rate']:.3f}  (95 % CI {low:.3f}-{high:.3f})")
+    print(f"  mean return               {report['mean_return']:.2f}")
+    print(f"  wrong-object contact      {report['wrong_contact_rate']:.3f} of episodes")
+    for key, title in (("per_colour", "colour"), ("per_shape", "shape"), ("per_instruction", "instruction")):
+        parts = [f"{name} {row['success']:.2f} ({row['episodes']})" for name, row in report[key].items()]
+        print(f"  per {title:<11} " + ", ".join(parts))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-eval``."""
     args = build_parser().parse_args(argv)
-    if args.threads < 1:
-        print(f"{PROG}: error: --threads must be at least 1", file=sys.stderr)
+    if args.threads < 1 or args.episodes < 1:
+        print(f"{PROG}: error: --threads and --episodes must be at least 1", file=sys.stderr)
+        return 2
+    if args.hipss and not args.dataset:
+        print(f"{PROG}: error: --hipss needs --dataset DATA", file=sys.stderr)
         return 2
     try:
-        checkpoint = load_checkpoint(args.hipss)
-        dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
         with torch_threads(args.threads):
-            report = evaluate_hipss(checkpoint, dataset)
+            if args.policy:
+                mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
+                report = evaluate_policy(args.policy, mode, args.episodes, args.num_objects, args.seed)
+            else:
+                checkpoint = load_checkpoint(args.hipss)
+                dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
+                report = evaluate_hipss(checkpoint, dataset)
+    except ValueError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2 if type(error) is ValueError else 1
     except (DatasetError, CheckpointError) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
@@ -79,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         tmp.replace(out / "summary.json")
     if args.json:
         print(json.dumps(report, indent=2))
+    elif args.policy:
+        print_policy_table(report)
     else:
         print_table(report)
         if args.out:

@@ -1,0 +1,133 @@
+"""Evaluation of a trained LCSAC policy in any mode whose words its vocabulary covers.
+
+Deterministic actions, one episode per seed (seeds disjoint from training), success at the last step
+(the paper's measure) with a Wilson 95 % interval, broken down per instruction and per object property,
+plus mean return and the wrong-object contact rate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from lanro.collect.config import episode_seed
+from lanro.collect.rollout import rollout
+from lanro.env import LanroEnv
+from lanro.env.modes import Mode
+from lanro.train.checkpoint import AgentCheckpointError, load_agent
+from lanro.train.evaluation import EVAL_SEED_BASE
+from lanro.train.policy import AgentPolicy
+from lanro.train.run_dir import RunDirectory
+
+Z_95 = 1.959964
+
+
+def wilson_interval(successes: int, total: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if total == 0:
+        return 0.0, 1.0
+    p = successes / total
+    denominator = 1 + Z_95**2 / total
+    centre = (p + Z_95**2 / (2 * total)) / denominator
+    half = Z_95 * math.sqrt(p * (1 - p) / total + Z_95**2 / (4 * total**2)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A run directory (its latest checkpoint) or a checkpoint directory."""
+    path = Path(path)
+    if (path / "config.json").is_file() and RunDirectory(path).has_checkpoint():
+        return RunDirectory(path).agent_path
+    return path
+
+
+class VocabularyMapping:
+    """Re-encodes the environment's instruction tokens into the policy's vocabulary."""
+
+    def __init__(self, env_vocabulary: tuple[str, ...], policy_vocabulary: list[str], mode: Mode) -> None:
+        missing = sorted(set(env_vocabulary) - set(policy_vocabulary))
+        if missing:
+            raise AgentCheckpointError(
+                f"the policy's vocabulary lacks the {mode.value} words {', '.join(missing)}: "
+                "evaluate it on the mode it was trained in, or train on this mode"
+            )
+        index = {word: i for i, word in enumerate(policy_vocabulary)}
+        self.table = np.array([index[word] for word in env_vocabulary], dtype=np.int64)
+
+    def __call__(self, tokens: np.ndarray) -> np.ndarray:
+        """The same words as policy tokens."""
+        return self.table[np.asarray(tokens, dtype=np.int64)]
+
+
+class MappedPolicy:
+    """An :class:`AgentPolicy` fed re-encoded instructions."""
+
+    def __init__(self, policy: AgentPolicy, mapping: VocabularyMapping) -> None:
+        self.policy, self.mapping = policy, mapping
+
+    def reset(self, observation: dict, seed: int | None = None) -> None:
+        """Reset the wrapped policy."""
+        self.policy.reset(observation, seed)
+
+    def act(self, observation: dict) -> np.ndarray:
+        """Act on the re-encoded observation."""
+        return self.policy.act({**observation, "instruction": self.mapping(observation["instruction"])})
+
+
+def evaluate_policy(
+    checkpoint: str | Path, mode: str, episodes: int, num_objects: int = 2, seed: int = 0
+) -> dict:
+    """The JSON-ready report of ``episodes`` deterministic episodes."""
+    path = resolve_checkpoint(checkpoint)
+    agent, meta = load_agent(path)
+    env = LanroEnv(mode=Mode.parse(mode).value, num_objects=num_objects, hindsight_prob=0.0)
+    try:
+        if env.layout.size != agent.sizes.observation:
+            raise AgentCheckpointError(
+                f"the policy expects {agent.sizes.observation} observation values, mode {mode} with "
+                f"{num_objects} objects gives {env.layout.size}: use the trained mode and object count"
+            )
+        mapping = VocabularyMapping(env.language.vocabulary, meta["vocabulary"], env.language.mode)
+        policy = MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=True), mapping)
+        rows = []
+        for index in range(episodes):
+            record = rollout(env, policy, episode_seed(EVAL_SEED_BASE + 7919 + seed, index))
+            colour, shape = env.language.parse_object(record.instruction)
+            rows.append(
+                (
+                    record.instruction,
+                    colour,
+                    shape,
+                    record.is_success,
+                    float(record.rewards.sum()),
+                    bool(record.wrong_contact.any()),
+                )
+            )
+    finally:
+        env.close()
+    successes = sum(r[3] for r in rows)
+    low, high = wilson_interval(successes, len(rows))
+
+    def breakdown(column: int) -> dict:
+        groups: dict[str, list[bool]] = defaultdict(list)
+        for row in rows:
+            groups[row[column]].append(row[3])
+        return {key: {"episodes": len(v), "success": float(np.mean(v))} for key, v in sorted(groups.items())}
+
+    return {
+        "checkpoint": str(path),
+        "fingerprint": meta["fingerprint"],
+        "trained_mode": meta.get("mode"),
+        "mode": Mode.parse(mode).value,
+        "episodes": len(rows),
+        "success_rate": successes / len(rows),
+        "success_ci95": [low, high],
+        "mean_return": float(np.mean([r[4] for r in rows])),
+        "wrong_contact_rate": float(np.mean([r[5] for r in rows])),
+        "per_instruction": breakdown(0),
+        "per_colour": breakdown(1),
+        "per_shape": breakdown(2),
+    }

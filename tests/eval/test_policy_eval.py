@@ -1,0 +1,52 @@
+"""`lanro-eval --policy` on a policy trained by `lanro-train` on real data."""
+
+import json
+
+import pytest
+
+from lanro.eval.cli import main
+from lanro.eval.policy_eval import wilson_interval
+from lanro.train.cli import main as train
+
+
+@pytest.fixture(scope="module")
+def trained_run(noisy_default, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "offline"
+    args = ["--offline", "--dataset", str(noisy_default), "--steps", "40", "--eval-every", "40"]
+    assert (
+        train([*args, "--eval-episodes", "2", "--batch-size", "128", "--threads", "1", "--out", str(out)])
+        == 0
+    )
+    return out
+
+
+def test_report_and_summary(trained_run, tmp_path, capsys):
+    assert main(["--policy", str(trained_run), "--episodes", "6", "--out", str(tmp_path)]) == 0
+    table = capsys.readouterr().out
+    assert "success at the last step" in table and "per colour" in table
+    report = json.loads((tmp_path / "summary.json").read_text())
+    assert report["episodes"] == 6 and report["mode"] == "default"
+    low, high = report["success_ci95"]
+    assert 0.0 <= low <= report["success_rate"] <= high <= 1.0
+    assert sum(row["episodes"] for row in report["per_instruction"].values()) == 6
+    assert set(report["per_colour"]) <= {"red", "green", "blue"}
+    again = tmp_path / "again"
+    assert main(["--policy", str(trained_run), "--episodes", "6", "--out", str(again)]) == 0
+    assert json.loads((again / "summary.json").read_text())["per_instruction"] == report["per_instruction"]
+
+
+def test_a_mode_the_policy_cannot_read_is_refused(trained_run, capsys):
+    assert main(["--policy", str(trained_run), "--mode", "colorshape", "--episodes", "2"]) == 1
+    assert "use the trained mode" in capsys.readouterr().err
+
+
+def test_missing_checkpoint(tmp_path, capsys):
+    assert main(["--policy", str(tmp_path), "--episodes", "2"]) == 1
+    assert "not an LCSAC checkpoint" in capsys.readouterr().err
+
+
+def test_wilson_interval():
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    low, high = wilson_interval(80, 100)
+    assert 0.70 < low < 0.72 and 0.86 < high < 0.88
+    assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and wilson_interval(0, 10)[0] == pytest.approx(0.0)
