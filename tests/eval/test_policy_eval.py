@@ -49,4 +49,20 @@ def test_wilson_interval():
     assert wilson_interval(0, 0) == (0.0, 1.0)
     low, high = wilson_interval(80, 100)
     assert 0.70 < low < 0.72 and 0.86 < high < 0.88
-    assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and wilson_interval(0, 10)[0] == pytest.approx(0.0)
+    assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and wilson_interval(0, 10)[0] == pytest.approx(
+        0.0
+    )
+
+
+def test_videos_are_playable_mp4_with_every_step(trained_run, tmp_path):
+    import av
+
+    assert (
+        main(["--policy", str(trained_run), "--episodes", "1", "--video", "1", "--out", str(tmp_path)]) == 0
+    )
+    report = json.loads((tmp_path / "summary.json").read_text())
+    (video,) = report["videos"]
+    with av.open(video) as container:
+        frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
+    assert len(frames) == 51  # 50 steps and the final state
+    assert frames[0].shape == (240, 320, 3) and frames[0][:10].mean() < 60  # the caption band is dark

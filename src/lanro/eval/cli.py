@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--episodes", type=int, default=200, help="with --policy: evaluation episodes")
     parser.add_argument("--num-objects", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed set (disjoint from training)")
+    parser.add_argument(
+        "--video", type=int, default=0, metavar="N", help="with --policy: render N episodes to MP4"
+    )
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     parser.add_argument("--out", help="eval directory to write summary.json into")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
@@ -83,6 +86,8 @@ def print_policy_table(report: dict) -> None:
     for key, title in (("per_colour", "colour"), ("per_shape", "shape"), ("per_instruction", "instruction")):
         parts = [f"{name} {row['success']:.2f} ({row['episodes']})" for name, row in report[key].items()]
         print(f"  per {title:<11} " + ", ".join(parts))
+    for path in report.get("videos", []):
+        print(f"  video {path}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,7 +103,15 @@ def main(argv: list[str] | None = None) -> int:
         with torch_threads(args.threads):
             if args.policy:
                 mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
-                report = evaluate_policy(args.policy, mode, args.episodes, args.num_objects, args.seed)
+                report = evaluate_policy(
+                    args.policy,
+                    mode,
+                    args.episodes,
+                    args.num_objects,
+                    args.seed,
+                    videos=args.video,
+                    video_dir=Path(args.out or "evals/latest") / "videos",
+                )
             else:
                 checkpoint = load_checkpoint(args.hipss)
                 dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))

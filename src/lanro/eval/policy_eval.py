@@ -17,6 +17,7 @@ from lanro.collect.config import episode_seed
 from lanro.collect.rollout import rollout
 from lanro.env import LanroEnv
 from lanro.env.modes import Mode
+from lanro.eval.video import record_videos
 from lanro.train.checkpoint import AgentCheckpointError, load_agent
 from lanro.train.evaluation import EVAL_SEED_BASE
 from lanro.train.policy import AgentPolicy
@@ -78,12 +79,25 @@ class MappedPolicy:
 
 
 def evaluate_policy(
-    checkpoint: str | Path, mode: str, episodes: int, num_objects: int = 2, seed: int = 0
+    checkpoint: str | Path,
+    mode: str,
+    episodes: int,
+    num_objects: int = 2,
+    seed: int = 0,
+    videos: int = 0,
+    video_dir: Path | None = None,
 ) -> dict:
     """The JSON-ready report of ``episodes`` deterministic episodes."""
     path = resolve_checkpoint(checkpoint)
     agent, meta = load_agent(path)
-    env = LanroEnv(mode=Mode.parse(mode).value, num_objects=num_objects, hindsight_prob=0.0)
+    env = LanroEnv(
+        mode=Mode.parse(mode).value,
+        num_objects=num_objects,
+        hindsight_prob=0.0,
+        render_width=320,
+        render_height=240,
+    )
+    video_paths: list[str] = []
     try:
         if env.layout.size != agent.sizes.observation:
             raise AgentCheckpointError(
@@ -106,6 +120,9 @@ def evaluate_policy(
                     bool(record.wrong_contact.any()),
                 )
             )
+        if videos:
+            seeds = [episode_seed(EVAL_SEED_BASE + 7919 + seed, index) for index in range(videos)]
+            video_paths = [str(p) for p in record_videos(env, policy, seeds, video_dir or Path("videos"))]
     finally:
         env.close()
     successes = sum(r[3] for r in rows)
@@ -130,4 +147,5 @@ def evaluate_policy(
         "per_instruction": breakdown(0),
         "per_colour": breakdown(1),
         "per_shape": breakdown(2),
+        "videos": video_paths,
     }
