@@ -66,3 +66,34 @@ def test_videos_are_playable_mp4_with_every_step(trained_run, tmp_path):
         frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
     assert len(frames) == 51  # 50 steps and the final state
     assert frames[0].shape == (240, 320, 3) and frames[0][:10].mean() < 60  # the caption band is dark
+
+
+def test_collect_with_a_trained_policy(trained_run, tmp_path):
+    from lanro.collect.cli import main as collect
+    from lanro.datasets.reader import LanroDataset
+    from lanro.train.checkpoint import load_agent
+    from lanro.train.run_dir import RunDirectory
+
+    args = [
+        "--mode",
+        "default",
+        "--episodes",
+        "3",
+        "--policy",
+        "checkpoint",
+        "--checkpoint",
+        str(trained_run),
+    ]
+    assert collect([*args, "--out", str(tmp_path / "a")]) == 0
+    assert collect([*args, "--workers", "2", "--out", str(tmp_path / "b")]) == 0
+    a, b = LanroDataset(tmp_path / "a"), LanroDataset(tmp_path / "b")
+    assert a.fingerprint == b.fingerprint and a.num_episodes == 3
+    fingerprint = load_agent(RunDirectory(trained_run).agent_path)[1]["fingerprint"]
+    assert a.content["source"]["policy"] == "checkpoint"
+    assert a.content["source"]["policy_kwargs"] == {"checkpoint_fingerprint": fingerprint}
+    assert (
+        collect(
+            ["--mode", "default", "--episodes", "1", "--policy", "checkpoint", "--out", str(tmp_path / "c")]
+        )
+        == 2
+    )

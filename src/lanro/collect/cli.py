@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from lanro.collect.collector import collect
-from lanro.collect.config import CollectConfig
+from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
 from lanro.datasets.errors import DatasetError
 from lanro.env.language import Language
 from lanro.env.modes import Mode
@@ -35,7 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
     parser.add_argument("--episodes", type=int, default=100, help="number of episodes (default 100)")
-    parser.add_argument("--policy", choices=POLICY_NAMES, default="noisy-expert", help="scripted policy")
+    parser.add_argument(
+        "--policy",
+        choices=[*POLICY_NAMES, CHECKPOINT_POLICY],
+        default="noisy-expert",
+        help="scripted policy, or 'checkpoint' for a trained one (--checkpoint)",
+    )
     parser.add_argument("--noise", type=float, default=0.1, help="Gaussian action noise std (noisy-expert)")
     parser.add_argument("--epsilon", type=float, default=0.05, help="random-action probability per step")
     parser.add_argument(
@@ -51,6 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="fraction of episodes able to give the signal (implies --hindsight; the paper used 0.25)",
+    )
+    parser.add_argument(
+        "--checkpoint",
+        help="with --policy checkpoint: a lanro-train run (its latest checkpoint) to collect with",
     )
     parser.add_argument("--num-objects", type=int, default=2, help="objects per episode (default 2)")
     parser.add_argument(
@@ -74,6 +83,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def checkpoint_fingerprint(path: str) -> str:
+    """The policy fingerprint of a run or checkpoint (it enters the dataset's content)."""
+    from lanro.eval.policy_eval import resolve_checkpoint
+    from lanro.train.checkpoint import load_agent
+
+    return load_agent(resolve_checkpoint(path))[1]["fingerprint"]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-collect``."""
     args = build_parser().parse_args(argv)
@@ -94,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
             camera=args.camera,
             camera_height=args.camera_size[0],
             camera_width=args.camera_size[1],
+            checkpoint=args.checkpoint,
+            checkpoint_fingerprint=checkpoint_fingerprint(args.checkpoint) if args.checkpoint else None,
         )
         if args.workers < 1:
             raise ValueError(f"--workers {args.workers}: use at least 1")

@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from lanro import __version__
-from lanro.collect.config import CollectConfig, episode_seed
+from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig, episode_seed
 from lanro.collect.rollout import rollout
 from lanro.collect.shards import load_shard, save_shard, shard_path
 from lanro.datasets.episode import EpisodeRecord
@@ -83,13 +83,34 @@ def default_shard_size(episodes: int) -> int:
     return max(5, min(100, -(-episodes // 16)))
 
 
+def checkpoint_policy(path: str, env: LanroEnv):
+    """A trained LCSAC policy (stochastic, seeded per episode) that reads this env's instructions."""
+    from lanro.eval.policy_eval import MappedPolicy, VocabularyMapping, resolve_checkpoint
+    from lanro.train.checkpoint import load_agent
+    from lanro.train.policy import AgentPolicy
+
+    agent, meta = load_agent(resolve_checkpoint(path))
+    if agent.sizes.observation != env.layout.size:
+        raise ValueError(
+            f"the checkpoint {path} expects {agent.sizes.observation} observation values, this mode gives "
+            f"{env.layout.size}: collect in the mode and object count it was trained with"
+        )
+    mapping = VocabularyMapping(env.language.vocabulary, meta["vocabulary"], env.language.mode)
+    return MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=False), mapping)
+
+
 class EpisodeSource:
     """One env and policy, rolling out episodes of a config by index."""
 
     def __init__(self, config: CollectConfig) -> None:
         self.config = config
         self.env = LanroEnv(**config.env_kwargs())
-        self.policy = make_policy(config.policy, self.env.layout, self.env.language, **config.policy_kwargs())
+        if config.policy == CHECKPOINT_POLICY:
+            self.policy = checkpoint_policy(config.checkpoint, self.env)
+        else:
+            self.policy = make_policy(
+                config.policy, self.env.layout, self.env.language, **config.policy_kwargs()
+            )
 
     def episode(self, index: int) -> EpisodeRecord:
         """Episode ``index`` of the collection (its seed depends on the index alone)."""

@@ -10,6 +10,8 @@ from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
 from lanro.env.registration import paper_env_id
 
+CHECKPOINT_POLICY = "checkpoint"
+
 
 @dataclass(frozen=True)
 class CollectConfig:
@@ -27,11 +29,19 @@ class CollectConfig:
     camera: str | None = None
     camera_height: int = 96
     camera_width: int = 96
+    checkpoint: str | None = None  # a trained LCSAC policy (policy "checkpoint")
+    checkpoint_fingerprint: str | None = None
 
     def __post_init__(self) -> None:
         Mode.parse(self.mode)
-        if self.policy not in POLICY_NAMES:
-            raise ValueError(f"unknown policy {self.policy!r}: choose one of {', '.join(POLICY_NAMES)}")
+        if self.policy == CHECKPOINT_POLICY:
+            if not self.checkpoint:
+                raise ValueError(
+                    "--policy checkpoint needs --checkpoint RUN (a lanro-train run or checkpoint)"
+                )
+        elif self.policy not in POLICY_NAMES:
+            valid = ", ".join((*POLICY_NAMES, CHECKPOINT_POLICY))
+            raise ValueError(f"unknown policy {self.policy!r}: choose one of {valid}")
         if self.episodes < 1:
             raise ValueError(f"episodes={self.episodes}: collect at least one episode")
         if not 0.0 <= self.hindsight_prob <= 1.0:
@@ -55,7 +65,9 @@ class CollectConfig:
         }
 
     def policy_kwargs(self) -> dict:
-        """Keyword arguments of the scripted policy."""
+        """Keyword arguments of the scripted policy (for a checkpoint: its fingerprint)."""
+        if self.policy == CHECKPOINT_POLICY:
+            return {"checkpoint_fingerprint": self.checkpoint_fingerprint}
         return {
             "noise_std": self.noise_std,
             "epsilon": self.epsilon,
