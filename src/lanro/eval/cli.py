@@ -13,12 +13,14 @@ from pathlib import Path
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+from lanro.eval.compare import group, load_curve, markdown_table, plot
 from lanro.eval.hipss_eval import evaluate_hipss
 from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
 from lanro.relabel.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.hipss.metrics import format_metrics
 from lanro.relabel.hipss.training import torch_threads
 from lanro.train.checkpoint import load_agent
+from lanro.train.run_dir import RunError
 
 PROG = "lanro-eval"
 
@@ -30,12 +32,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evaluate a trained LCSAC policy in the environment, or a HIPSS model on a dataset.",
         epilog="examples:\n"
         "  lanro-eval --policy runs/cs-hipss-1 --mode colorshape --episodes 200\n"
-        "  lanro-eval --hipss runs/hipss-cs-noisy --dataset data/cs-other --out evals/hipss-cs",
+        "  lanro-eval --hipss runs/hipss-cs-noisy --dataset data/cs-other --out evals/hipss-cs\n"
+        "  lanro-eval --compare runs/cs-lcsac-* runs/cs-heir-* runs/cs-hipss-* --plot curves.png",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--policy", help="a run directory (its latest checkpoint) or a checkpoint directory")
     what.add_argument("--hipss", help="HIPSS model directory (saved by lanro-relabel)")
+    what.add_argument(
+        "--compare", nargs="+", metavar="RUN", help="learning curves of runs, grouped by method"
+    )
+    parser.add_argument("--plot", help="with --compare: write the curves to this PNG")
     parser.add_argument("--dataset", help="with --hipss: dataset (path or name under --root)")
     parser.add_argument("--mode", help="with --policy: instruction mode (default: the one it was trained in)")
     parser.add_argument("--episodes", type=int, default=200, help="with --policy: evaluation episodes")
@@ -90,6 +97,19 @@ def print_policy_table(report: dict) -> None:
         print(f"  video {path}")
 
 
+def compare(args: argparse.Namespace) -> int:
+    """``--compare``: the markdown table, and the PNG with ``--plot``."""
+    try:
+        groups = group([load_curve(path) for path in args.compare])
+        print(markdown_table(groups))
+        if args.plot:
+            print(f"curves written to {plot(groups, Path(args.plot))}")
+    except RunError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-eval``."""
     args = build_parser().parse_args(argv)
@@ -99,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.hipss and not args.dataset:
         print(f"{PROG}: error: --hipss needs --dataset DATA", file=sys.stderr)
         return 2
+    if args.compare:
+        return compare(args)
     try:
         with torch_threads(args.threads):
             if args.policy:
