@@ -1,12 +1,15 @@
-"""The README's demo: for now a short expert rollout in each mode that prints its success.
+"""The README's demo: the whole pipeline on a small budget, through the same commands users run.
 
-Later stages (collect, relabel, train, evaluate) join this pipeline as their issues land.
+collect -> relabel with HEIR and HIPSS -> train offline on each and briefly online -> evaluate ->
+compare and plot. ``--expert`` instead rolls out the scripted expert in every mode.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import time
+from pathlib import Path
 
 from lanro.env import LanroEnv, Mode
 from lanro.env.policies import make_policy
@@ -31,13 +34,180 @@ def run_expert(mode: Mode, episodes: int, seed: int) -> tuple[int, int]:
     return successes, episodes
 
 
+MARKER = ".lanro-demo"
+
+
+def step(title: str, code: int) -> None:
+    """Stop the demo when a stage fails."""
+    if code != 0:
+        raise SystemExit(f"lanro-demo: {title} failed (exit code {code})")
+
+
+def run_pipeline(out: Path, episodes: int, workers: int) -> int:
+    """Every stage once, small; prints where each artefact went."""
+    from lanro.collect.cli import main as collect
+    from lanro.eval.cli import main as evaluate
+    from lanro.relabel.cli import main as relabel
+    from lanro.train.cli import main as train
+
+    if out.exists():
+        if not (out / MARKER).is_file():
+            raise SystemExit(f"lanro-demo: {out} exists and was not made by lanro-demo: choose another --out")
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    (out / MARKER).touch()
+    data, runs, evals = out / "data", out / "runs", out / "evals"
+    start = time.perf_counter()
+    print(f"== 1. collect {episodes} noisy-expert Default episodes with every expert signal")
+    step(
+        "collect",
+        collect(
+            [
+                "--mode",
+                "default",
+                "--episodes",
+                str(episodes),
+                "--policy",
+                "noisy-expert",
+                "--hindsight",
+                "--seed",
+                "0",
+                "--workers",
+                str(workers),
+                "--out",
+                str(data / "def-noisy"),
+            ]
+        ),
+    )
+    print("== 2. relabel with HEIR (the expert's words) and HIPSS (a model trained on the successes)")
+    step(
+        "HEIR", relabel(["--with", "heir", "--in", str(data / "def-noisy"), "--out", str(data / "def-heir")])
+    )
+    step(
+        "HIPSS",
+        relabel(
+            [
+                "--with",
+                "hipss",
+                "--in",
+                str(data / "def-noisy"),
+                "--out",
+                str(data / "def-hipss"),
+                "--save-model",
+                str(runs / "hipss-def"),
+                "--epochs",
+                "100",
+            ]
+        ),
+    )
+    offline = [
+        "--offline",
+        "--steps",
+        "1500",
+        "--eval-every",
+        "500",
+        "--eval-episodes",
+        "10",
+        "--batch-size",
+        "256",
+    ]
+    for name in ("def-noisy", "def-heir", "def-hipss"):
+        print(f"== 3. train offline on {name}")
+        step(
+            "offline training",
+            train([*offline, "--dataset", str(data / name), "--out", str(runs / f"offline-{name}")]),
+        )
+    print("== 4. train online briefly (HEIR, starting from the collected data)")
+    step(
+        "online training",
+        train(
+            [
+                "--online",
+                "--mode",
+                "default",
+                "--hindsight",
+                "heir",
+                "--prefill",
+                str(data / "def-noisy"),
+                "--epochs",
+                "2",
+                "--cycles",
+                "5",
+                "--batch-size",
+                "256",
+                "--eval-episodes",
+                "10",
+                "--workers",
+                str(workers),
+                "--out",
+                str(runs / "online-heir"),
+            ]
+        ),
+    )
+    print("== 5. evaluate the offline HIPSS policy and the HIPSS model")
+    step(
+        "policy evaluation",
+        evaluate(
+            [
+                "--policy",
+                str(runs / "offline-def-hipss"),
+                "--episodes",
+                "20",
+                "--out",
+                str(evals / "offline-def-hipss"),
+            ]
+        ),
+    )
+    step(
+        "HIPSS evaluation",
+        evaluate(
+            [
+                "--hipss",
+                str(runs / "hipss-def"),
+                "--dataset",
+                str(data / "def-noisy"),
+                "--out",
+                str(evals / "hipss-def"),
+            ]
+        ),
+    )
+    print("== 6. compare the runs")
+    compare = [
+        "--compare",
+        *(str(runs / f"offline-{n}") for n in ("def-noisy", "def-heir", "def-hipss")),
+        str(runs / "online-heir"),
+    ]
+    try:
+        import matplotlib  # noqa: F401
+
+        compare += ["--plot", str(evals / "curves.png")]
+    except ImportError:
+        print("   (matplotlib is not installed: no figure; pip install -e '.[plot]')")
+    step("comparison", evaluate(compare))
+    print(f"\nartefacts ({time.perf_counter() - start:.0f} s):")
+    print(f"  datasets     {data}/def-noisy, def-heir, def-hipss   (lanro-data list --root {data})")
+    print(f"  HIPSS model  {runs}/hipss-def")
+    print(f"  runs         {runs}/offline-def-noisy, offline-def-heir, offline-def-hipss, online-heir")
+    print(f"  evaluations  {evals}/offline-def-hipss/summary.json, {evals}/hipss-def/summary.json")
+    if (evals / "curves.png").is_file():
+        print(f"  figure       {evals}/curves.png")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-demo``."""
     parser = argparse.ArgumentParser(
         prog="lanro-demo",
-        description="Run the scripted expert in the LANRO environment and print its success.",
+        description="Run the whole LANRO pipeline on a small budget (collect, relabel with HEIR and HIPSS, "
+        "train offline and online, evaluate, plot), or with --expert the scripted expert in every mode.",
     )
-    parser.add_argument("--episodes", type=int, default=3, help="episodes per mode (default 3)")
+    parser.add_argument("--expert", action="store_true", help="only roll out the scripted expert per mode")
+    parser.add_argument("--out", type=Path, default=Path("demo-out"), help="where the pipeline writes")
+    parser.add_argument("--pipeline-episodes", type=int, default=300, help="episodes the pipeline collects")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes for collection and rollouts")
+    parser.add_argument(
+        "--episodes", type=int, default=3, help="with --expert: episodes per mode (default 3)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument(
         "--mode", choices=[m.value for m in Mode], action="append", help="mode(s) to run (default: all four)"
@@ -45,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
+    if not args.expert:
+        return run_pipeline(args.out, args.pipeline_episodes, args.workers)
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)
     start = time.perf_counter()
     total = wins = 0

@@ -84,6 +84,10 @@ def _worker(
         raise
     finally:
         env.close()
+        if os.getppid() != parent:
+            # Nobody will read what is still queued: do not wait for it to be flushed at exit, or this
+            # orphaned process would block forever on a full pipe.
+            results.cancel_join_thread()
 
 
 class RolloutWorkers:
