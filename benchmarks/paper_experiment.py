@@ -1,0 +1,209 @@
+"""The paper's experiment as one command: modes x methods x seeds, online, then the same comparison
+offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPSS datasets).
+
+    .venv/bin/python benchmarks/paper_experiment.py --budget 20000 --seeds 0 1 --out paper-runs
+    .venv/bin/python benchmarks/paper_experiment.py --modes default colorshape --methods lcsac hipss
+
+``--budget`` is the number of true env steps per online cell (rounded to whole epochs of ``--cycles``
+cycles x workers x 2 episodes x 50 steps); the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
+4.0 M (ColorShape) with 16 workers. Finished cells are skipped and interrupted ones resumed, so the
+command can be rerun after a stop. At the end it prints the markdown tables and writes
+``<out>/online.png`` and ``<out>/offline.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from lanro.collect.cli import main as collect
+from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+from lanro.eval.compare import group, load_curve, markdown_table, plot
+from lanro.relabel.cli import main as relabel
+from lanro.train.cli import main as train
+
+METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
+MODES = ("default", "color", "shape", "colorshape")
+STEPS_PER_EPISODE = 50
+
+
+def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
+    """Whether the run's last metrics row reached the target."""
+    path = run / "metrics.jsonl"
+    if not path.is_file():
+        return False
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return bool(rows) and rows[-1].get(key, 0) >= epochs_or_steps
+
+
+def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
+    """Start, resume or skip one training run."""
+    if finished(out, target, key):
+        return "done before"
+    if (out / "checkpoints" / "latest" / "progress.json").is_file():
+        code = train(["--resume", str(out)])
+        status = "resumed"
+    else:
+        code = train([*args, "--out", str(out), "--overwrite"])
+        status = "ran"
+    if code != 0:
+        raise SystemExit(f"training {out} failed with exit code {code}")
+    return status
+
+
+def online_grid(args: argparse.Namespace) -> list[Path]:
+    """Every (mode, method, seed) online cell."""
+    per_epoch = args.cycles * args.workers * 2 * STEPS_PER_EPISODE
+    epochs = max(1, round(args.budget / per_epoch))
+    runs = []
+    for mode in args.modes:
+        for method in args.methods:
+            for seed in args.seeds:
+                out = args.out / "online" / f"{mode}-{method}-{seed}"
+                cell = [
+                    "--online",
+                    "--mode",
+                    mode,
+                    "--hindsight",
+                    METHODS[method],
+                    "--seed",
+                    str(seed),
+                    "--epochs",
+                    str(epochs),
+                    "--cycles",
+                    str(args.cycles),
+                    "--workers",
+                    str(args.workers),
+                    "--eval-episodes",
+                    str(args.eval_episodes),
+                ]
+                started = time.perf_counter()
+                status = run_cell(out, cell, epochs, "epoch")
+                print(
+                    f"online {mode:<10} {method:<6} seed {seed}: {status} "
+                    f"({time.perf_counter() - started:.0f} s)"
+                )
+                runs.append(out)
+    return runs
+
+
+def dataset(path: Path, command: list[str]) -> Path:
+    """Create a dataset with ``command`` unless a valid one is already there."""
+    try:
+        LanroDataset(path)
+        return path
+    except DatasetError:
+        pass
+    if command[0] == "collect":
+        code = collect([*command[1:], "--out", str(path), "--overwrite"])
+    else:
+        code = relabel([*command[1:], "--out", str(path), "--overwrite"])
+    if code != 0:
+        raise SystemExit(f"creating {path} failed with exit code {code}")
+    return path
+
+
+def offline_grid(args: argparse.Namespace) -> list[Path]:
+    """Per mode: collect once, relabel with HEIR and HIPSS, train offline on each (per seed)."""
+    runs = []
+    for mode in args.modes:
+        data = args.out / "data"
+        raw = dataset(
+            data / f"{mode}-noisy",
+            [
+                "collect",
+                "--mode",
+                mode,
+                "--episodes",
+                str(args.episodes),
+                "--policy",
+                "noisy-expert",
+                "--hindsight",
+                "--seed",
+                "0",
+                "--workers",
+                str(args.workers),
+            ],
+        )
+        heir = dataset(data / f"{mode}-heir", ["relabel", "--with", "heir", "--in", str(raw)])
+        hipss = dataset(
+            data / f"{mode}-hipss",
+            [
+                "relabel",
+                "--with",
+                "hipss",
+                "--in",
+                str(raw),
+                "--save-model",
+                str(args.out / "models" / f"hipss-{mode}"),
+                "--overwrite",
+            ],
+        )
+        for name, path in (("raw", raw), ("heir", heir), ("hipss", hipss)):
+            for seed in args.seeds:
+                out = args.out / "offline" / f"{mode}-{name}-{seed}"
+                cell = [
+                    "--offline",
+                    "--dataset",
+                    str(path),
+                    "--steps",
+                    str(args.offline_steps),
+                    "--seed",
+                    str(seed),
+                    "--eval-every",
+                    str(max(1, args.offline_steps // 5)),
+                    "--eval-episodes",
+                    str(args.eval_episodes),
+                ]
+                started = time.perf_counter()
+                status = run_cell(out, cell, args.offline_steps, "updates")
+                print(
+                    f"offline {mode:<10} {name:<6} seed {seed}: {status} "
+                    f"({time.perf_counter() - started:.0f} s)"
+                )
+                runs.append(out)
+    return runs
+
+
+def report(runs: list[Path], figure: Path, title: str) -> None:
+    """Markdown table and figure of a set of runs."""
+    groups = group([load_curve(run) for run in runs])
+    print(f"\n## {title}\n")
+    print(markdown_table(groups))
+    try:
+        print(f"\nfigure: {plot(groups, figure)}")
+    except ValueError as error:
+        print(f"\n(no figure: {error})")
+
+
+def main() -> None:
+    """Run the grid and print the tables."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--budget", type=int, default=20_000, help="true env steps per online cell")
+    parser.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=2000, help="episodes collected per mode (offline)")
+    parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
+    parser.add_argument("--skip-online", action="store_true")
+    parser.add_argument("--skip-offline", action="store_true")
+    parser.add_argument("--out", type=Path, default=Path("paper-runs"))
+    args = parser.parse_args()
+    started = time.perf_counter()
+    if not args.skip_online:
+        report(online_grid(args), args.out / "online.png", "online (the paper's setting)")
+    if not args.skip_offline:
+        report(offline_grid(args), args.out / "offline.png", "offline: raw vs HEIR vs HIPSS datasets")
+    print(f"\ntotal {time.perf_counter() - started:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
