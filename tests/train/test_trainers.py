@@ -153,3 +153,17 @@ def test_errors(noisy_default, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--online", "--hindsight", "sometimes", "--out", str(tmp_path / "z")])
     assert exit_info.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+def test_record_survives_a_resume(tmp_path):
+    out, recorded = tmp_path / "run", tmp_path / "recorded"
+    base = ["--online", "--mode", "default", *ONLINE, "--workers", "0", "--record", str(recorded)]
+    assert main([*base, "--epochs", "1", "--out", str(out)]) == 0
+    assert LanroDataset(recorded).num_episodes == 2
+    assert main(["--resume", str(out), "--epochs", "2"]) == 0
+    resumed = LanroDataset(recorded)
+    straight = tmp_path / "straight-recorded"
+    base[-1] = str(straight)
+    assert main([*base, "--epochs", "2", "--out", str(tmp_path / "straight")]) == 0
+    assert resumed.num_episodes == 4
+    assert resumed.fingerprint == LanroDataset(straight).fingerprint
