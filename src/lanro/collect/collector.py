@@ -26,6 +26,7 @@ from lanro.env import LanroEnv, Mode, ObservationLayout
 from lanro.env.language import Language
 from lanro.env.policies import make_policy
 from lanro.env.robot import ACTION_SIZE
+from lanro.worker_loop import serve
 
 STATE_FILE = "collect.json"
 Progress = Callable[[bool, bool], None]  # called per finished episode with (success, expert signal)
@@ -137,20 +138,14 @@ def _worker(config: dict, directory: str, tasks: mp.Queue, events: mp.Queue, par
     """Worker process: own env, shards from ``tasks`` until a sentinel or until the parent is gone."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     source = EpisodeSource(CollectConfig.from_dict(config))
+
+    def handle(task: tuple[int, int]) -> None:
+        first, count = task
+        run_shard(source, Path(directory), first, count, lambda ok, sig: events.put(("episode", ok, sig)))
+        events.put(("shard", first, count))
+
     try:
-        while os.getppid() == parent:
-            try:
-                task = tasks.get(timeout=1.0)
-            except queue.Empty:
-                continue
-            if task is None:
-                break
-            first, count = task
-            run_shard(source, Path(directory), first, count, lambda ok, sig: events.put(("episode", ok, sig)))
-            events.put(("shard", first, count))
-    except BaseException as error:  # report, then let the parent decide
-        events.put(("error", repr(error), 0))
-        raise
+        serve(tasks, events, parent, handle)
     finally:
         source.close()
 
@@ -194,7 +189,7 @@ def run_shards(
     try:
         while remaining:
             try:
-                kind, a, b = events.get(timeout=5.0)
+                kind, a, *rest = events.get(timeout=5.0)
             except queue.Empty:
                 if not any(p.is_alive() for p in processes):
                     raise RuntimeError(
@@ -202,7 +197,7 @@ def run_shards(
                     ) from None
                 continue
             if kind == "episode":
-                progress(a, b)
+                progress(a, rest[0])
             elif kind == "shard":
                 remaining -= 1
                 on_shard(a)

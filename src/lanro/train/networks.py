@@ -30,10 +30,6 @@ class Instructions:
         first = torch.full((len(unique_codes),), len(codes), dtype=torch.int64)
         first.scatter_reduce_(0, self.inverse, torch.arange(len(codes)), reduce="amin")
         self.unique = tokens[first]
-        self.tokens = tokens
-
-    def __len__(self) -> int:
-        return len(self.inverse)
 
 
 class LanguageEncoder(nn.Module):
@@ -68,17 +64,6 @@ class LanguageEncoder(nn.Module):
             return last[0]
         index = (lengths.clamp_min(1) - 1).view(-1, 1, 1).expand(-1, 1, outputs.shape[-1])
         return outputs.gather(1, index).squeeze(1)
-
-
-def _linear(in_features: int, out_features: int, fan_in: int, bias: bool = True) -> nn.Linear:
-    """An ``nn.Linear`` initialised as one part of a wider layer with ``fan_in`` inputs."""
-    layer = nn.Linear(in_features, out_features, bias=bias)
-    bound = 1.0 / fan_in**0.5
-    with torch.no_grad():
-        layer.weight.uniform_(-bound, bound)
-        if bias:
-            layer.bias.uniform_(-bound, bound)
-    return layer
 
 
 class Actor(nn.Module):

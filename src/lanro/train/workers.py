@@ -22,6 +22,7 @@ from lanro.train.agent import Sizes
 from lanro.train.networks import Actor
 from lanro.train.normaliser import ObservationNormaliser
 from lanro.train.policy import AgentPolicy
+from lanro.worker_loop import serve
 
 RESULT_TIMEOUT_S = 600.0
 
@@ -70,24 +71,14 @@ def _worker(
     env = LanroEnv(**env_kwargs)
     shapes = Sizes(**sizes)
     try:
-        while os.getppid() == parent:
-            try:
-                task = tasks.get(timeout=1.0)
-            except queue.Empty:
-                continue
-            if task is None:
-                break
-            snapshot, jobs, deterministic = task
-            results.put(("ok", run_episodes(env, snapshot, shapes, one_hot, jobs, deterministic)))
-    except BaseException as error:
-        results.put(("error", repr(error)))
-        raise
+        serve(
+            tasks,
+            results,
+            parent,
+            lambda task: results.put(("ok", run_episodes(env, task[0], shapes, one_hot, task[1], task[2]))),
+        )
     finally:
         env.close()
-        if os.getppid() != parent:
-            # Nobody will read what is still queued: do not wait for it to be flushed at exit, or this
-            # orphaned process would block forever on a full pipe.
-            results.cancel_join_thread()
 
 
 class RolloutWorkers:

@@ -87,17 +87,12 @@ def predict(
     """(N, 4) greedy, free-running predictions, restricted to valid instructions of the mode."""
     allowed = torch.from_numpy(slot_mask(language))
     model.eval()
-    out = np.zeros((len(sequences), language_length(model)), dtype=np.int64)
+    out = np.zeros((len(sequences), model.architecture.instruction_length), dtype=np.int64)
     for start in range(0, len(sequences), batch_size):
         indices = np.arange(start, min(start + batch_size, len(sequences)))
         states, lengths = batcher.batch(sequences, indices)
         out[indices] = model.greedy(states, lengths, allowed).numpy()
     return out
-
-
-def language_length(model: HipssModel) -> int:
-    """Words per instruction the model emits."""
-    return model.architecture.instruction_length
 
 
 def train_hipss(
