@@ -26,6 +26,11 @@ from lanro.train.run_dir import RunDirectory
 Z_95 = 1.959964
 
 
+def policy_eval_seed(seed: int, index: int) -> int:
+    """Seed of evaluation episode ``index`` of seed set ``seed`` (disjoint from training seeds)."""
+    return episode_seed(EVAL_SEED_BASE + 7919 + seed, index)
+
+
 def wilson_interval(successes: int, total: int) -> tuple[float, float]:
     """95 % Wilson score interval of a success rate."""
     if total == 0:
@@ -108,7 +113,7 @@ def evaluate_policy(
         policy = MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=True), mapping)
         rows = []
         for index in range(episodes):
-            record = rollout(env, policy, episode_seed(EVAL_SEED_BASE + 7919 + seed, index))
+            record = rollout(env, policy, policy_eval_seed(seed, index))
             colour, shape = env.language.parse_object(record.instruction)
             rows.append(
                 (
@@ -121,7 +126,7 @@ def evaluate_policy(
                 )
             )
         if videos:
-            seeds = [episode_seed(EVAL_SEED_BASE + 7919 + seed, index) for index in range(videos)]
+            seeds = [policy_eval_seed(seed, index) for index in range(videos)]
             video_paths = [str(p) for p in record_videos(env, policy, seeds, video_dir or Path("videos"))]
     finally:
         env.close()

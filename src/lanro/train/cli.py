@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                 config = OnlineConfig.from_dict(saved)
                 if args.epochs is not None and args.epochs != config.epochs:
                     config = dataclasses.replace(config, epochs=args.epochs)
-                    RunDirectory._write_json(run.path / "config.json", config.as_dict())
+                    run.save_config(config.as_dict())
             resume = True
         else:
             root = data_root(args.root)

@@ -24,6 +24,17 @@ class EvalResult:
     wrong_contact_rate: float
     steps: int
 
+    @classmethod
+    def of(cls, records: list) -> EvalResult:
+        """Summarise evaluation episodes (:class:`EpisodeRecord`)."""
+        return cls(
+            episodes=len(records),
+            success_rate=float(np.mean([r.is_success for r in records])),
+            mean_return=float(np.mean([r.rewards.sum() for r in records])),
+            wrong_contact_rate=float(np.mean([r.wrong_contact.any() for r in records])),
+            steps=sum(r.length for r in records),
+        )
+
     def as_dict(self) -> dict:
         """JSON-ready fields."""
         return {
@@ -41,17 +52,4 @@ def evaluation_seeds(count: int, round_index: int = 0) -> list[int]:
 
 def evaluate(env: LanroEnv, policy, seeds: list[int]) -> EvalResult:
     """Run one episode per seed with ``policy`` (which should be deterministic)."""
-    successes, returns, contacts, steps = [], [], [], 0
-    for seed in seeds:
-        record = rollout(env, policy, seed)
-        successes.append(record.is_success)
-        returns.append(float(record.rewards.sum()))
-        contacts.append(bool(record.wrong_contact.any()))
-        steps += record.length
-    return EvalResult(
-        episodes=len(seeds),
-        success_rate=float(np.mean(successes)),
-        mean_return=float(np.mean(returns)),
-        wrong_contact_rate=float(np.mean(contacts)),
-        steps=steps,
-    )
+    return EvalResult.of([rollout(env, policy, seed) for seed in seeds])

@@ -36,7 +36,7 @@ from lanro.relabel.hipss.training import torch_threads
 from lanro.relabel.strategies import Strategy
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.checkpoint import load_agent, save_agent
-from lanro.train.evaluation import evaluation_seeds
+from lanro.train.evaluation import EvalResult, evaluation_seeds
 from lanro.train.hipss_companion import HipssCompanion
 from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
 from lanro.train.run_dir import RunDirectory, RunError
@@ -311,15 +311,14 @@ def train_online(
             evaluation = workers.run(
                 PolicySnapshot.of(state.agent.actor, state.agent.normaliser), eval_jobs, deterministic=True
             )
-            state.eval_steps += sum(r.length for r in evaluation)
+            result = EvalResult.of(evaluation)
+            state.eval_steps += result.steps
             row = {
                 "epoch": state.epoch,
                 "env_steps": state.env_steps,
                 "updates": state.agent.updates,
                 "episodes": state.next_episode,
-                "eval_success": float(np.mean([r.is_success for r in evaluation])),
-                "eval_return": float(np.mean([r.rewards.sum() for r in evaluation])),
-                "eval_wrong_contact": float(np.mean([r.wrong_contact.any() for r in evaluation])),
+                **result.as_dict(),
                 "eval_steps": state.eval_steps,
                 "relabel_sources": len(sources[0]),
                 **hipss_row,

@@ -56,6 +56,8 @@ class EpisodeReplay:
         self._cursor = 0
         self._next_id = 0
         self.transitions_added = 0
+        self._index_key: tuple[int, int] | None = None
+        self._index: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
 
     def __len__(self) -> int:
         return int(sum(self.lengths))
@@ -95,6 +97,16 @@ class EpisodeReplay:
         self._cursor = stop
         self.transitions_added += n
         return self.episode_ids[-1]
+
+    def _episode_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Episode starts, lengths and cumulative lengths as arrays, rebuilt only after the buffer changed
+        (every update samples, episodes arrive once per cycle)."""
+        key = (self._next_id, len(self.starts))
+        if self._index_key != key:
+            lengths = np.asarray(self.lengths, dtype=np.int64)
+            self._index = (np.asarray(self.starts, dtype=np.int64), lengths, np.cumsum(lengths))
+            self._index_key = key
+        return self._index
 
     def _evict(self, start: int, stop: int) -> None:
         keep = [
@@ -159,9 +171,7 @@ class EpisodeReplay:
         relabelled = 0
         if hindsight is not None and sources is not None and len(sources[0]):
             relabelled = round(batch_size * hindsight.ratio)
-        starts = np.asarray(self.starts)
-        lengths = np.asarray(self.lengths)
-        cumulative = np.cumsum(lengths)
+        starts, lengths, cumulative = self._episode_index()
         picks = rng.integers(0, cumulative[-1], size=batch_size - relabelled)
         episode = np.searchsorted(cumulative, picks, side="right")
         index = starts[episode] + picks - (cumulative[episode] - lengths[episode])

@@ -61,6 +61,10 @@ class RunDirectory:
         """The resolved configuration."""
         return json.loads((self.path / CONFIG_FILE).read_text(encoding="utf-8"))
 
+    def save_config(self, config: dict) -> None:
+        """Replace the resolved configuration (``--resume --epochs N`` extends a run)."""
+        self._write_json(self.path / CONFIG_FILE, config)
+
     @property
     def latest(self) -> Path:
         """Directory of the newest checkpoint."""
