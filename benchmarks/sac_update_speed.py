@@ -6,8 +6,8 @@ Needs stable-baselines3 (``pip install -e '.[bench]'``). All three learn from th
 transitions (random-policy Default episodes), batch 1024, one torch thread, alternating, best of
 ``--repeats``:
   - ours: ``LcsacAgent.update(EpisodeReplay.sample(...))``, sampling and statistics included;
-  - floor: the same maths on our networks written as a bare loop on one fixed, pre-normalised batch
-    (no sampling, no normaliser, no statistics);
+  - floor: the same (simultaneous) SAC maths on our networks written as a bare loop on one fixed,
+    pre-normalised batch (no sampling, no normaliser, no statistics);
   - SB3: ``SAC("MlpPolicy")`` with net_arch [256, 256] (two critics, auto entropy) on the flattened
     observation (state + instruction tokens), ``model.train(gradient_steps, batch_size)``.
 Then the thread check: our update with 1 and 2 torch threads while another process keeps one core
@@ -28,7 +28,7 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.env.core import LanroEnv
 from lanro.env.policies import RandomPolicy
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
-from lanro.train.networks import Instructions
+from lanro.train.networks import Instructions, encode_together, squashed_sample
 from lanro.train.replay import EpisodeReplay
 
 
@@ -93,40 +93,55 @@ def ours(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) -> 
 
 
 def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) -> float:
-    """Updates/s of a bare SAC loop on our networks and one fixed batch (the floor)."""
+    """Updates/s of a bare loop of the same simultaneous SAC maths on our networks and one fixed batch
+    (the floor: no sampling, no normaliser, no target clipping, no statistics)."""
     b = replay.sample(batch, np.random.default_rng(1))
     s, n = agent.normaliser.normalise(b.state), agent.normaliser.normalise(b.next_state)
     g, a, r, d = Instructions(b.instruction), b.action, b.reward, b.terminated
     actor, critics, targets = agent.actor, agent.critics.members, agent.targets.members
     log_alpha = agent.log_alpha
-    opt_q, opt_pi, opt_alpha = agent.critic_optimiser, agent.actor_optimiser, agent.alpha_optimiser
+    optimisers = (agent.critic_optimiser, agent.actor_optimiser, agent.alpha_optimiser)
     start = time.perf_counter()
     for step in range(updates):
         alpha = log_alpha.detach().exp()
+        language, l0, l1, t0, t1 = encode_together(
+            [
+                actor.language,
+                critics[0].language,
+                critics[1].language,
+                targets[0].language,
+                targets[1].language,
+            ],
+            g,
+        )
         with torch.no_grad():
-            na, nlp = actor.sample(n, g)
-            q_next = torch.min(targets[0](n, na, g), targets[1](n, na, g)) - alpha * nlp
+            na, nlp = squashed_sample(*actor.distribution_from(n, language))
+            q_next = torch.min(*targets_q(targets, n, na, (t0, t1))) - alpha * nlp
             y = r + 0.98 * (1 - d) * q_next
-        loss_q = F.mse_loss(critics[0](s, a, g), y) + F.mse_loss(critics[1](s, a, g), y)
-        opt_q.zero_grad()
-        loss_q.backward()
-        opt_q.step()
-        pa, lp = actor.sample(s, g)
-        critics.requires_grad_(False)
-        loss_pi = (alpha * lp - torch.min(critics[0](s, pa, g), critics[1](s, pa, g))).mean()
-        critics.requires_grad_(True)
-        opt_pi.zero_grad()
-        loss_pi.backward()
-        opt_pi.step()
+        pa, lp = squashed_sample(*actor.distribution_from(s, language))
+        part0, part1 = critics[0].state_part(s, l0), critics[1].state_part(s, l1)
+        loss_q = F.mse_loss(critics[0].q_from(part0, a), y) + F.mse_loss(critics[1].q_from(part1, a), y)
+        q_pi = torch.min(
+            critics[0].q_from(part0.detach(), pa, frozen=True),
+            critics[1].q_from(part1.detach(), pa, frozen=True),
+        )
+        loss_pi = (alpha * lp - q_pi).mean()
         loss_alpha = -(log_alpha * (lp.detach() - 3.0)).mean()
-        opt_alpha.zero_grad()
-        loss_alpha.backward()
-        opt_alpha.step()
+        for optimiser in optimisers:
+            optimiser.zero_grad()
+        (loss_q + loss_pi + loss_alpha).backward()
+        for optimiser in optimisers:
+            optimiser.step()
         if step % 2 == 1:
             with torch.no_grad():
                 for t, o in zip(targets.parameters(), critics.parameters(), strict=True):
                     t.mul_(0.95).add_(o, alpha=0.05)
     return updates / (time.perf_counter() - start)
+
+
+def targets_q(targets, obs, action, languages):
+    """Q values of each target critic from its language features."""
+    return [t.q_from(t.state_part(obs, lang), action) for t, lang in zip(targets, languages, strict=True)]
 
 
 def sb3_model(records: list[EpisodeRecord], batch: int):
@@ -206,7 +221,7 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--updates", type=int, default=60)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--batch", type=int, default=1024)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -232,12 +247,15 @@ def main() -> None:
         results["floor"].append(floor(floor_agent, replay, args.updates, args.batch))
         results["sb3"].append(sb3(model, args.updates, args.batch))
     best = {k: max(v) for k, v in results.items()}
+    # rounds alternate the three, so a per-round ratio compares runs seconds apart on a noisy machine
+    round_ratio = np.median(np.array(results["ours"]) / np.array(results["sb3"]))
     print(f"batch {args.batch}, 1 torch thread, best of {args.repeats} x {args.updates} updates")
     print(f"  ours (sampling included) {best['ours']:6.1f} updates/s")
     print(f"  floor (bare loop)        {best['floor']:6.1f} updates/s")
     print(f"  Stable-Baselines3 SAC    {best['sb3']:6.1f} updates/s")
     print(f"  ours / SB3   = {best['ours'] / best['sb3']:.2f} (target >= 1.5)")
     print(f"  ours / floor = {best['ours'] / best['floor']:.2f} (target >= 0.9)")
+    print(f"  ours / SB3, median of the {args.repeats} rounds = {round_ratio:.2f}")
     one = with_busy_core(ours, agent, replay, args.updates, args.batch)
     torch.set_num_threads(2)
     two = with_busy_core(ours, agent, replay, max(3, args.updates // 10), args.batch)

@@ -6,7 +6,7 @@ import torch
 
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.batch import Batch
-from lanro.train.networks import Instructions, LanguageEncoder
+from lanro.train.networks import Critic, Instructions, LanguageEncoder, encode_together
 
 SIZES = Sizes(observation=10, action=3, vocabulary=9)
 
@@ -79,7 +79,7 @@ def test_targets_start_equal_to_the_critics_and_twin_critics_differ():
     for target, online in zip(learner.targets.parameters(), learner.critics.parameters(), strict=True):
         torch.testing.assert_close(target, online)
     first, second = learner.critics.members
-    assert not torch.equal(first.head.weight, second.head.weight)
+    assert not torch.equal(first.head_state.weight, second.head_state.weight)
     assert len(agent(twin_critics=False).critics.members) == 1
 
 
@@ -104,3 +104,94 @@ def test_bc_term_pulls_the_policy_towards_the_data():
     for _ in range(150):
         metrics = learner.update(batch)
     assert metrics["bc_loss"] < 0.3
+
+
+def test_split_critic_head_is_one_layer_on_the_concatenation():
+    torch.manual_seed(1)
+    critic = Critic(10, 3, 9)
+    batch = fixed_batch(32)
+    tokens = Instructions(batch.instruction)
+    obs_features = torch.relu(critic.observation(batch.state))
+    action_features = torch.relu(critic.action(batch.action))
+    language = critic.language.encode(batch.instruction)
+    # the 288-wide layer of SPEC §4, rebuilt from the two blocks
+    w_state = critic.head_state.weight
+    weight = torch.cat([w_state[:, :128], critic.head_action.weight, w_state[:, 128:]], dim=1)
+    joined = torch.cat([obs_features, action_features, language], dim=1)
+    hidden = torch.relu(joined @ weight.t() + critic.head_state.bias)
+    expected = critic.out(hidden).squeeze(1)
+    torch.testing.assert_close(critic(batch.state, batch.action, tokens), expected)
+
+
+def test_the_policy_path_through_a_frozen_critic_trains_only_the_action():
+    torch.manual_seed(2)
+    critic = Critic(10, 3, 9)
+    batch = fixed_batch(16)
+    action = batch.action.clone().requires_grad_(True)
+    state_part = critic.state_part(batch.state, critic.language(Instructions(batch.instruction)))
+    critic.q_from(state_part.detach(), action, frozen=True).sum().backward()
+    assert action.grad is not None and bool(action.grad.abs().sum() > 0)
+    assert all(parameter.grad is None for parameter in critic.parameters())
+
+
+def test_one_backward_gives_each_network_its_own_loss_gradient():
+    """The simultaneous update equals separate critic and actor steps from the same starting point."""
+    config = SacConfig(batch_size=256, alpha=0.1, target_every=1000)
+    batch = fixed_batch()
+    learner = LcsacAgent(SIZES, config, seed=3)
+    reference = LcsacAgent(SIZES, config, seed=3)
+    for made in (learner, reference):
+        made.normaliser.update(batch.state.numpy())
+    learner.update(batch)
+
+    # reference: the same losses, each backpropagated alone, with the same noise draws
+    state = reference.normaliser.normalise(batch.state)
+    next_state = reference.normaliser.normalise(batch.next_state)
+    tokens = Instructions(batch.instruction)
+    generator = reference.generator
+    with torch.no_grad():
+        next_action, next_log_prob = reference.actor.sample(next_state, tokens, generator)
+        next_q = reference.targets(next_state, next_action, tokens).min(dim=0).values
+        target = (batch.reward + 0.98 * (next_q - 0.1 * next_log_prob)).clamp(reference.q_min, 0.0)
+    action, log_prob = reference.actor.sample(state, tokens, generator)
+    q_data = reference.critics(state, batch.action, tokens)
+    critic_loss = ((q_data - target) ** 2).mean(dim=1).sum()
+    reference.critic_optimiser.zero_grad()
+    critic_loss.backward()
+    critic_grads = [p.grad.clone() for p in reference.critics.parameters()]
+    reference.critics.requires_grad_(False)
+    actor_loss = (0.1 * log_prob - reference.critics(state, action, tokens).min(dim=0).values).mean()
+    reference.actor_optimiser.zero_grad()
+    actor_loss.backward()
+    reference.critics.requires_grad_(True)
+    for p, grad in zip(reference.critics.parameters(), critic_grads, strict=True):
+        p.grad = grad
+    reference.critic_optimiser.step()
+    reference.actor_optimiser.step()
+    for mine, theirs in zip(
+        [*learner.critics.parameters(), *learner.actor.parameters()],
+        [*reference.critics.parameters(), *reference.actor.parameters()],
+        strict=True,
+    ):
+        torch.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-6)
+
+
+def test_grouped_language_encoding_equals_each_encoder():
+    torch.manual_seed(4)
+    tokens = torch.tensor([[8, 7, 5, 6], [8, 7, 1, 6], [4, 7, 3, 0], [8, 7, 5, 6], [4, 2, 0, 0]])
+    instructions = Instructions(tokens)
+    for one_hot in (False, True):
+        encoders = [LanguageEncoder(9, one_hot=one_hot) for _ in range(3)]
+        encoders[2].requires_grad_(False)
+        together = encode_together(encoders, instructions)
+        for encoder, features in zip(encoders, together, strict=True):
+            torch.testing.assert_close(features, encoder.encode(tokens), rtol=1e-5, atol=1e-6)
+        assert together[0].requires_grad and not together[2].requires_grad
+        # gradients reach each encoder's own parameters as if it ran alone
+        together[1].pow(2).sum().backward()
+        alone = LanguageEncoder(9, one_hot=one_hot)
+        alone.load_state_dict(encoders[1].state_dict())
+        alone.encode(tokens).pow(2).sum().backward()
+        for mine, theirs in zip(encoders[1].parameters(), alone.parameters(), strict=True):
+            torch.testing.assert_close(mine.grad, theirs.grad, rtol=1e-5, atol=1e-6)
+        assert all(p.grad is None or not p.grad.any() for p in encoders[0].parameters())

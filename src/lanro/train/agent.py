@@ -1,10 +1,15 @@
 """The LCSAC agent (SPEC §4) and its single update step.
 
 The update takes a :class:`Batch` and knows nothing about where it came from (replay buffer, dataset,
-relabelling). Order, as in the usual SAC formulation: critic step on the soft Bellman target from the
-target critics, actor step through the current critics, temperature step towards the target entropy
-(-|A|, when auto-tuned), then every ``target_every`` updates a soft target update by ``tau``. The
-temperature used in an update is the one the previous update tuned.
+relabelling). It is the simultaneous SAC update of the original SAC implementation: the critic loss
+(soft Bellman target from the target critics), the actor loss (through the critics as they are before
+this update's step) and the temperature loss (towards the target entropy -|A|, when auto-tuned) are
+computed from the same forward pass and stepped together; then every ``target_every`` updates a soft
+target update by ``tau``. The temperature used in an update is the one the previous update tuned.
+
+Sharing the forward pass is what makes it cheap: each critic computes its state block once for the data
+action and the policy's action, the actor encodes the instructions once for the state and the next
+state, and the language encoders of the actor, critics and targets run as one grouped GRU.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from lanro.train.batch import Batch
-from lanro.train.networks import Actor, Critics, Instructions
+from lanro.train.networks import Actor, Critics, Instructions, encode_together, squashed_sample
 from lanro.train.normaliser import ObservationNormaliser
 
 
@@ -92,37 +97,49 @@ class LcsacAgent:
         next_state = self.normaliser.normalise(batch.next_state)
         alpha = self.alpha
         instructions = Instructions(batch.instruction)
+        count = len(self.critics.members)
+        encoders = [self.actor.language]
+        encoders += [network.language for network in (*self.critics.members, *self.targets.members)]
+        languages = encode_together(encoders, instructions)
+        language, critic_languages, target_languages = (
+            languages[0],
+            languages[1 : 1 + count],
+            languages[1 + count :],
+        )
         with torch.no_grad():
-            next_action, next_log_prob = self.actor.sample(next_state, instructions, self.generator)
-            next_q = self.targets(next_state, next_action, instructions).min(dim=0).values
+            next_action, next_log_prob = squashed_sample(
+                *self.actor.distribution_from(next_state, language.detach()), self.generator
+            )
+            next_q = self.targets.from_language(next_state, next_action, target_languages).min(dim=0).values
             target = batch.reward + config.gamma * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
             if config.clip_target:
                 target = target.clamp(self.q_min, 0.0)
-        q_values = self.critics(state, batch.action, instructions)
-        critic_loss = F.mse_loss(q_values, target.expand_as(q_values), reduction="none").mean(dim=1).sum()
-        self.critic_optimiser.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_optimiser.step()
-
-        action, log_prob = self.actor.sample(state, instructions, self.generator)
-        self.critics.requires_grad_(False)
-        q_pi = self.critics(state, action, instructions).min(dim=0).values
-        self.critics.requires_grad_(True)
-        actor_loss = (alpha * log_prob - q_pi).mean()
+        mean, log_std = self.actor.distribution_from(state, language)
+        action, log_prob = squashed_sample(mean, log_std, self.generator)
+        q_values, q_pi = [], []
+        for critic, critic_language in zip(self.critics.members, critic_languages, strict=True):
+            state_part = critic.state_part(state, critic_language)
+            q_values.append(critic.q_from(state_part, batch.action))
+            q_pi.append(critic.q_from(state_part.detach(), action, frozen=True))
+        q_data = torch.stack(q_values)
+        critic_loss = F.mse_loss(q_data, target.expand_as(q_data), reduction="none").mean(dim=1).sum()
+        actor_loss = (alpha * log_prob - torch.stack(q_pi).min(dim=0).values).mean()
         bc_loss = torch.zeros(())
         if config.bc_weight > 0:
-            bc_loss = F.mse_loss(self.actor.deterministic(state, instructions), batch.action)
+            bc_loss = F.mse_loss(torch.tanh(mean), batch.action)
             actor_loss = actor_loss + config.bc_weight * bc_loss
-        self.actor_optimiser.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_optimiser.step()
-
         alpha_loss = torch.zeros(())
+        optimisers = [self.critic_optimiser, self.actor_optimiser]
         if config.alpha is None:
             alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-            self.alpha_optimiser.zero_grad(set_to_none=True)
-            alpha_loss.backward()
-            self.alpha_optimiser.step()
+            optimisers.append(self.alpha_optimiser)
+        for optimiser in optimisers:
+            optimiser.zero_grad(set_to_none=True)
+        # The three losses share no parameters (the actor's path through the critics is frozen), so one
+        # backward pass gives each optimiser exactly its own loss's gradient.
+        (critic_loss + actor_loss + alpha_loss).backward()
+        for optimiser in optimisers:
+            optimiser.step()
 
         self.updates += 1
         if self.updates % config.target_every == 0:
@@ -133,7 +150,7 @@ class LcsacAgent:
             "alpha_loss": float(alpha_loss.detach()),
             "bc_loss": float(bc_loss.detach()),
             "alpha": alpha,
-            "q": float(q_values[0].mean().detach()),
+            "q": float(q_data[0].mean().detach()),
             "entropy": float(-log_prob.mean().detach()),
         }
 
@@ -141,8 +158,9 @@ class LcsacAgent:
     def soft_update(self) -> None:
         """target <- (1 - tau) target + tau online."""
         tau = self.config.tau
-        for target, online in zip(self.targets.parameters(), self.critics.parameters(), strict=True):
-            target.mul_(1.0 - tau).add_(online, alpha=tau)
+        targets, online = list(self.targets.parameters()), list(self.critics.parameters())
+        torch._foreach_mul_(targets, 1.0 - tau)
+        torch._foreach_add_(targets, online, alpha=tau)
 
     @torch.no_grad()
     def act(self, observation, instruction, deterministic: bool = False, generator=None):

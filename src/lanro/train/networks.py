@@ -66,13 +66,59 @@ class LanguageEncoder(nn.Module):
         return outputs.gather(1, index).squeeze(1)
 
 
+def encode_together(encoders: list[LanguageEncoder], instructions: Instructions) -> list[torch.Tensor]:
+    """(B, 32) features of ``instructions`` from each encoder, computed as one grouped GRU.
+
+    The encoders' weights are stacked so that every GRU step is one batched matrix product for all of
+    them: the same function as calling each encoder (PyTorch's GRU equations, gate order r, z, n), with
+    a fraction of the operations. Gradients reach each encoder's own parameters through the stacking;
+    features of encoders that take no gradient (target critics) come out detached.
+    """
+    first = encoders[0]
+    if any(e.one_hot != first.one_hot or e.vocabulary_size != first.vocabulary_size for e in encoders):
+        raise ValueError("encode_together needs encoders of one kind and vocabulary")
+    tokens = instructions.unique
+    if first.one_hot:
+        words = F.one_hot(tokens, first.vocabulary_size).float().expand(len(encoders), -1, -1, -1)
+    else:
+        words = torch.stack([F.embedding(tokens, e.embedding.weight, padding_idx=0) for e in encoders])
+    grus = [e.gru for e in encoders]
+    w_ih = torch.stack([g.weight_ih_l0 for g in grus])  # (G, 3H, E)
+    w_hh = torch.stack([g.weight_hh_l0 for g in grus])  # (G, 3H, H)
+    b_ih = torch.stack([g.bias_ih_l0 for g in grus])
+    b_hh = torch.stack([g.bias_hh_l0 for g in grus])
+    count, rows, length, _ = words.shape
+    size = w_hh.shape[2]
+    inputs = torch.baddbmm(b_ih[:, None], words.reshape(count, rows * length, -1), w_ih.transpose(1, 2))
+    inputs = inputs.view(count, rows, length, 3 * size)
+    hidden = words.new_zeros(count, rows, size)
+    w_hh_t = w_hh.transpose(1, 2)
+    outputs = []
+    for step in range(length):
+        recurrent = torch.baddbmm(b_hh[:, None], hidden, w_hh_t)
+        current = inputs[:, :, step]
+        reset_update = torch.sigmoid(current[..., : 2 * size] + recurrent[..., : 2 * size])
+        reset, update = reset_update[..., :size], reset_update[..., size:]
+        candidate = torch.tanh(current[..., 2 * size :] + reset * recurrent[..., 2 * size :])
+        hidden = candidate + update * (hidden - candidate)
+        outputs.append(hidden)
+    lengths = (tokens != 0).sum(dim=1)
+    if bool((lengths == length).all()):
+        features = hidden
+    else:
+        stacked = torch.stack(outputs, dim=2)  # (G, U, L, H)
+        index = (lengths.clamp_min(1) - 1).view(1, -1, 1, 1).expand(count, -1, 1, size)
+        features = stacked.gather(2, index).squeeze(2)
+    gathered = features[:, instructions.inverse]
+    return [
+        feature if any(p.requires_grad for p in encoder.parameters()) else feature.detach()
+        for feature, encoder in zip(gathered, encoders, strict=True)
+    ]
+
+
 class Actor(nn.Module):
     """pi(a | o, g): obs features Linear(obs -> 128) + ReLU and language features (32), then
-    Linear(160 -> 256) + ReLU -> mean and log-std heads; a tanh-squashed Gaussian.
-
-    The 160 -> 256 layer is applied as the sum of its observation and language parts, the language part
-    once per distinct instruction: the same function as on the concatenation, with less work.
-    """
+    Linear(160 -> 256) + ReLU -> mean and log-std heads; a tanh-squashed Gaussian."""
 
     def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):
         super().__init__()
@@ -80,56 +126,88 @@ class Actor(nn.Module):
         self.language = LanguageEncoder(vocabulary_size, one_hot)
         self.observation = nn.Sequential(nn.Linear(observation_size, OBS_FEATURES), nn.ReLU(inplace=True))
         self.trunk = nn.Linear(fan_in, HIDDEN)
-        self.mean = nn.Linear(HIDDEN, action_size)
-        self.log_std = nn.Linear(HIDDEN, action_size)
+        self.heads = nn.Linear(HIDDEN, 2 * action_size)  # the mean and log-std heads side by side
 
     def distribution(self, obs: torch.Tensor, tokens: Instructions) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log-std (clamped to [-20, 2]) of the pre-squash Gaussian."""
-        language = self.language.encode(tokens.unique)[tokens.inverse]
-        features = torch.relu(self.trunk(torch.cat([self.observation(obs), language], dim=1)))
-        return self.mean(features), self.log_std(features).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        return self.distribution_from(obs, self.language(tokens))
+
+    def distribution_from(
+        self, obs: torch.Tensor, language: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`distribution` from already encoded (B, 32) language features."""
+        features = torch.relu_(self.trunk(torch.cat([self.observation(obs), language], dim=1)))
+        mean, log_std = self.heads(features).chunk(2, dim=1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def sample(
         self, obs: torch.Tensor, tokens: Instructions, generator: torch.Generator | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """A reparameterised squashed action in [-1, 1] and its log-probability (B,)."""
-        mean, log_std = self.distribution(obs, tokens)
-        std = log_std.exp()
-        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-        raw = mean + std * noise
-        action = torch.tanh(raw)
-        log_prob = (-0.5 * noise.pow(2) - log_std).sum(dim=1) - HALF_LOG_2PI * mean.shape[1]
-        # log |d tanh(u)/du| = 2 (log 2 - u - softplus(-2u)), numerically stable
-        log_prob = log_prob - (2 * (LOG_2 - raw - F.softplus(-2 * raw))).sum(dim=1)
-        return action, log_prob
+        return squashed_sample(*self.distribution(obs, tokens), generator)
 
     def deterministic(self, obs: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """tanh of the mean: the evaluation action."""
         return torch.tanh(self.distribution(obs, tokens)[0])
 
 
+def squashed_sample(
+    mean: torch.Tensor, log_std: torch.Tensor, generator: torch.Generator | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """tanh(mean + std * noise) and its log-probability (B,), reparameterised."""
+    std = log_std.exp()
+    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+    raw = mean + std * noise
+    action = torch.tanh(raw)
+    log_prob = (-0.5 * noise.pow(2) - log_std).sum(dim=1) - HALF_LOG_2PI * mean.shape[1]
+    # log |d tanh(u)/du| = 2 (log 2 - u - softplus(-2u)), numerically stable
+    log_prob = log_prob - (2 * (LOG_2 - raw - F.softplus(-2 * raw))).sum(dim=1)
+    return action, log_prob
+
+
 class Critic(nn.Module):
     """Q(o, a, g): obs features Linear(obs -> 128) + ReLU, action features Linear(A -> 128) + ReLU and its
     own language encoder (32), then Linear(288 -> 256) + ReLU -> Linear(256 -> 1).
 
-    As in the actor, the 288 -> 256 layer is applied part by part, its language part once per distinct
-    instruction.
+    The 288 -> 256 layer is held as two blocks of its weight: ``head_state`` on [obs features, language]
+    (160 columns, with the bias) and ``head_action`` on the action features (128 columns). Their sum is
+    the layer on the concatenation, initialised as one 288-wide layer. The split lets the SAC update
+    compute the state block once and reuse it for the data action and for the policy's action
+    (:meth:`state_part`, :meth:`q_from`).
     """
 
     def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):
         super().__init__()
-        fan_in = 2 * OBS_FEATURES + LANGUAGE_FEATURES
         self.language = LanguageEncoder(vocabulary_size, one_hot)
         self.observation = nn.Sequential(nn.Linear(observation_size, OBS_FEATURES), nn.ReLU(inplace=True))
-        self.action = nn.Sequential(nn.Linear(action_size, OBS_FEATURES), nn.ReLU(inplace=True))
-        self.head = nn.Linear(fan_in, HIDDEN)
+        self.action = nn.Linear(action_size, OBS_FEATURES)
+        self.head_state = nn.Linear(OBS_FEATURES + LANGUAGE_FEATURES, HIDDEN)
+        self.head_action = nn.Linear(OBS_FEATURES, HIDDEN, bias=False)
         self.out = nn.Linear(HIDDEN, 1)
+        bound = 1.0 / math.sqrt(2 * OBS_FEATURES + LANGUAGE_FEATURES)  # nn.Linear's init for 288 inputs
+        for parameter in (self.head_state.weight, self.head_state.bias, self.head_action.weight):
+            nn.init.uniform_(parameter, -bound, bound)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(B,) Q values."""
-        language = self.language.encode(tokens.unique)[tokens.inverse]
-        hidden = self.head(torch.cat([self.observation(obs), self.action(action), language], dim=1))
-        return self.out(torch.relu(hidden)).squeeze(1)
+        return self.q_from(self.state_part(obs, self.language(tokens)), action)
+
+    def state_part(self, obs: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
+        """(B, 256) pre-activation of the hidden layer without its action block (bias included), from
+        observations and this critic's (B, 32) language features."""
+        return self.head_state(torch.cat([self.observation(obs), language], dim=1))
+
+    def q_from(self, state_part: torch.Tensor, action: torch.Tensor, frozen: bool = False) -> torch.Tensor:
+        """(B,) Q values from :meth:`state_part` and actions. ``frozen``: the critic's own weights take no
+        gradient (it still flows to ``action``), as in the policy's loss."""
+        layers = (self.action, self.head_action, self.out)
+        weights = [(layer.weight, layer.bias) for layer in layers]
+        if frozen:
+            weights = [(w.detach(), None if b is None else b.detach()) for w, b in weights]
+        (w_a, b_a), (w_h, _), (w_o, b_o) = weights
+        features = torch.relu_(F.linear(action, w_a, b_a))
+        hidden = torch.relu_(torch.addmm(state_part, features, w_h.t()))
+        return F.linear(hidden, w_o, b_o).squeeze(1)
 
 
 class Critics(nn.Module):
@@ -151,3 +229,12 @@ class Critics(nn.Module):
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(count, B) Q values."""
         return torch.stack([critic(obs, action, tokens) for critic in self.members])
+
+    def from_language(self, obs: torch.Tensor, action: torch.Tensor, languages: list[torch.Tensor]):
+        """(count, B) Q values from each member's already encoded language features."""
+        return torch.stack(
+            [
+                critic.q_from(critic.state_part(obs, language), action)
+                for critic, language in zip(self.members, languages, strict=True)
+            ]
+        )
