@@ -81,3 +81,41 @@ def default_hipss_model(noisy_default, tmp_path_factory) -> Path:
         },
     )
     return path
+
+
+@pytest.fixture(scope="session")
+def ray_local(tmp_path_factory):
+    """A real local Ray instance with 2 CPUs, shared by the Ray backend tests."""
+    ray = pytest.importorskip("ray")
+    if not ray.is_initialized():
+        ray.init(
+            num_cpus=2,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+            runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "LANRO_NO_PROGRESS": "1"}},
+        )
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture
+def find_processes():
+    """PIDs of the processes whose command line starts with a title (Ray names its workers
+    ``ray::Class.method``)."""
+    return processes_titled
+
+
+def processes_titled(title: str, anywhere: bool = False) -> list[int]:
+    """See :func:`find_processes`; ``anywhere``: ``title`` may appear anywhere in the command line."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if command.startswith(title) or (anywhere and title in command):
+            found.append(int(entry.name))
+    return found

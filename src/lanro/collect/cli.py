@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from lanro.cluster import BACKENDS, ClusterError
 from lanro.collect.collector import collect
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
 from lanro.datasets.errors import DatasetError
@@ -65,7 +66,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--seed", type=int, default=0, help="base seed; episode i gets a seed derived from it"
     )
-    parser.add_argument("--workers", type=int, default=1, help="worker processes, each with its own env")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="workers, each with its own env (default: 1 local; one per cluster CPU with Ray)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local processes, or Ray actors on a cluster (pip install 'lanro[ray]')",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster (auto, ray://host:port; default: a private local instance)",
+    )
     parser.add_argument("--out", required=True, help="dataset directory to create")
     parser.add_argument(
         "--camera",
@@ -114,8 +131,10 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint=args.checkpoint,
             checkpoint_fingerprint=checkpoint_fingerprint(args.checkpoint) if args.checkpoint else None,
         )
-        if args.workers < 1:
+        if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers {args.workers}: use at least 1")
+        if args.address and args.backend != "ray":
+            raise ValueError("--address needs --backend ray")
     except ValueError as error:
         print(f"lanro-collect: error: {error}", file=sys.stderr)
         return 2
@@ -136,10 +155,20 @@ def main(argv: list[str] | None = None) -> int:
             resume=args.resume,
             overwrite=args.overwrite,
             progress=progress,
+            backend=args.backend,
+            address=args.address,
         )
-    except DatasetError as error:
+    except (DatasetError, ClusterError) as error:
         bar.close()
         print(f"lanro-collect: error: {error}", file=sys.stderr)
+        return 1
+    except RuntimeError as error:
+        bar.close()
+        print(
+            f"lanro-collect: error: {error}; the shards saved so far are kept: "
+            f"rerun the same command with --resume to finish {args.out}",
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         bar.close()

@@ -15,6 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from lanro import __version__
+from lanro.cluster import check_backend
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig, episode_seed
 from lanro.collect.rollout import rollout
 from lanro.collect.shards import load_shard, save_shard, shard_path
@@ -265,15 +266,41 @@ def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> 
 def collect(
     config: CollectConfig,
     out: str | Path,
-    workers: int = 1,
+    workers: int | None = 1,
     resume: bool = False,
     overwrite: bool = False,
     progress: Progress | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Summary:
-    """Collect ``config.episodes`` episodes into a new dataset at ``out`` and return the summary."""
-    if workers < 1:
+    """Collect ``config.episodes`` episodes into a new dataset at ``out`` and return the summary.
+
+    ``backend`` "local" rolls out in ``workers`` processes of this machine; "ray" on Ray actors at
+    ``address`` (``workers`` of them, default one per cluster CPU). Both give the same dataset.
+    """
+    check_backend(backend)
+    if backend == "local" and workers is None:
+        workers = 1
+    if workers is not None and workers < 1:
         raise ValueError(f"workers={workers}: use at least one worker")
-    out = Path(out)
+    if backend == "ray":  # reach the cluster before anything is written
+        from lanro.cluster import ray_session
+
+        with ray_session(address, num_cpus=workers):
+            return _collect(config, Path(out), workers, resume, overwrite, progress, backend, address)
+    return _collect(config, Path(out), workers, resume, overwrite, progress, backend, address)
+
+
+def _collect(
+    config: CollectConfig,
+    out: Path,
+    workers: int | None,
+    resume: bool,
+    overwrite: bool,
+    progress: Progress | None,
+    backend: str,
+    address: str | None,
+) -> Summary:
     start = time.perf_counter()
     work, shard_size = prepare(out, config, resume, overwrite)
     shards = work / "shards"
@@ -312,7 +339,13 @@ def collect(
                 written += 1
 
         write_ready()  # shards kept from an interrupted run
-        run_shards(config, shards, todo, workers, progress or (lambda ok, sig: None), write_ready)
+        report = progress or (lambda ok, sig: None)
+        if backend == "ray":
+            from lanro.collect.ray_backend import run_shards_ray
+
+            run_shards_ray(config, shards, todo, workers, report, write_ready, address)
+        else:
+            run_shards(config, shards, todo, workers, report, write_ready)
         if written != len(plan):
             raise RuntimeError(f"only {written} of {len(plan)} shards were collected")
         writer.close()

@@ -1,0 +1,72 @@
+"""The ``--backend ray`` option of collection, evaluation and online training: connecting to a Ray
+cluster (the optional ``[ray]`` extra) and sizing work for it.
+
+``address`` follows ``ray.init``: ``"auto"`` joins the cluster this node belongs to (started with
+``ray start``), ``"ray://host:10001"`` a remote one, and ``"local"`` (or none) starts a private
+single-node instance for this command. Every node must have the toolkit installed; paths handed to
+workers (collection output) must be on a filesystem all nodes see.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import ModuleType
+
+BACKENDS = ("local", "ray")
+LOCAL_ADDRESS = "local"
+
+
+class ClusterError(RuntimeError):
+    """Ray is missing or the cluster cannot be reached; the message says what to do."""
+
+
+def check_backend(backend: str) -> None:
+    """Refuse an unknown backend name."""
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
+
+
+def import_ray() -> ModuleType:
+    """The ``ray`` module, or a :class:`ClusterError` telling how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise ClusterError("--backend ray needs Ray: pip install 'lanro[ray]' on every node") from None
+    return ray
+
+
+@contextmanager
+def ray_session(address: str | None, num_cpus: int | None = None) -> Iterator[ModuleType]:
+    """Ray, initialised for the duration of the block.
+
+    Joins ``address`` (or starts a private instance with ``num_cpus`` CPUs for ``"local"``/``None``);
+    an instance the caller already initialised is used as it is and left running.
+    """
+    ray = import_ray()
+    started = False
+    if not ray.is_initialized():
+        kwargs = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        env = {"env_vars": {"OMP_NUM_THREADS": "1", "LANRO_NO_PROGRESS": "1"}}
+        try:
+            if address in (None, LOCAL_ADDRESS):
+                ray.init(num_cpus=num_cpus or os.cpu_count(), runtime_env=env, **kwargs)
+            else:
+                ray.init(address=address, runtime_env=env, **kwargs)
+        except ConnectionError as error:
+            raise ClusterError(
+                f"no Ray cluster at --address {address}: start one with 'ray start --head' "
+                f"(then --address auto) or use --address local ({error})"
+            ) from None
+        started = True
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def cluster_cpus(ray: ModuleType) -> int:
+    """CPUs the connected cluster offers (at least one)."""
+    return max(1, int(ray.cluster_resources().get("CPU", 1)))
