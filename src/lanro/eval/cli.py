@@ -10,6 +10,7 @@ import json
 import sys
 from pathlib import Path
 
+from lanro.cluster import BACKENDS
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
@@ -55,6 +56,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="eval directory to write summary.json into")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="with --policy: episodes in this process, or on Ray actors (pip install 'lanro[ray]')",
+    )
+    parser.add_argument(
+        "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
+    )
+    parser.add_argument(
+        "--workers", type=int, help="with --backend ray: actors (default: one per cluster CPU)"
+    )
     return parser
 
 
@@ -119,6 +132,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.hipss and not args.dataset:
         print(f"{PROG}: error: --hipss needs --dataset DATA", file=sys.stderr)
         return 2
+    if args.workers is not None and args.workers < 1:
+        print(f"{PROG}: error: --workers must be at least 1", file=sys.stderr)
+        return 2
+    if (args.address or args.workers) and args.backend != "ray":
+        print(f"{PROG}: error: --address and --workers need --backend ray", file=sys.stderr)
+        return 2
     if args.compare:
         return compare(args)
     try:
@@ -133,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
                     args.seed,
                     videos=args.video,
                     video_dir=Path(args.out or "evals/latest") / "videos",
+                    backend=args.backend,
+                    address=args.address,
+                    workers=args.workers,
                 )
             else:
                 checkpoint = load_checkpoint(args.hipss)
@@ -141,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2 if type(error) is ValueError else 1
-    except (DatasetError, CheckpointError) as error:
+    except (DatasetError, CheckpointError, RuntimeError) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
     if args.out:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lanro.cluster import check_backend
 from lanro.collect.config import episode_seed
 from lanro.collect.rollout import rollout
 from lanro.env import LanroEnv
@@ -83,6 +84,21 @@ class MappedPolicy:
         return self.policy.act({**observation, "instruction": self.mapping(observation["instruction"])})
 
 
+def ray_rollouts(
+    agent, meta: dict, env_kwargs: dict, seeds: list[int], address: str | None, workers: int | None
+) -> list:
+    """Deterministic episodes of ``agent`` for ``seeds``, rolled out on Ray actors."""
+    from lanro.train.ray_workers import RayRolloutWorkers
+    from lanro.train.workers import PolicySnapshot
+
+    vocabularies = (tuple(meta["vocabulary"]), Mode.parse(env_kwargs["mode"]))
+    with RayRolloutWorkers(
+        workers, env_kwargs, agent.sizes, agent.config.one_hot, address, vocabularies
+    ) as actors:
+        snapshot = PolicySnapshot.of(agent.actor, agent.normaliser)
+        return actors.run(snapshot, list(enumerate(seeds)), deterministic=True)
+
+
 def evaluate_policy(
     checkpoint: str | Path,
     mode: str,
@@ -91,17 +107,26 @@ def evaluate_policy(
     seed: int = 0,
     videos: int = 0,
     video_dir: Path | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
 ) -> dict:
-    """The JSON-ready report of ``episodes`` deterministic episodes."""
+    """The JSON-ready report of ``episodes`` deterministic episodes.
+
+    ``backend`` "ray" rolls the episodes out on ``workers`` Ray actors at ``address`` (default one per
+    cluster CPU) instead of in this process; the episodes, and so the report, are the same.
+    """
+    check_backend(backend)
     path = resolve_checkpoint(checkpoint)
     agent, meta = load_agent(path)
-    env = LanroEnv(
-        mode=Mode.parse(mode).value,
-        num_objects=num_objects,
-        hindsight_prob=0.0,
-        render_width=320,
-        render_height=240,
-    )
+    env_kwargs = {
+        "mode": Mode.parse(mode).value,
+        "num_objects": num_objects,
+        "hindsight_prob": 0.0,
+        "render_width": 320,
+        "render_height": 240,
+    }
+    env = LanroEnv(**env_kwargs)
     video_paths: list[str] = []
     try:
         if env.layout.size != agent.sizes.observation:
@@ -111,9 +136,13 @@ def evaluate_policy(
             )
         mapping = VocabularyMapping(env.language.vocabulary, meta["vocabulary"], env.language.mode)
         policy = MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=True), mapping)
+        seeds = [policy_eval_seed(seed, index) for index in range(episodes)]
+        if backend == "ray":
+            records = ray_rollouts(agent, meta, env_kwargs, seeds, address, workers)
+        else:
+            records = [rollout(env, policy, value) for value in seeds]
         rows = []
-        for index in range(episodes):
-            record = rollout(env, policy, policy_eval_seed(seed, index))
+        for record in records:
             colour, shape = env.language.parse_object(record.instruction)
             rows.append(
                 (

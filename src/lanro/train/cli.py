@@ -8,6 +8,7 @@ import os
 import sys
 import time
 
+from lanro.cluster import BACKENDS, ClusterError
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.progress import progress_bar
@@ -65,7 +66,15 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--hindsight-prob", type=float, default=0.25, help="expert-signal gating (paper 0.25)"
     )
-    online.add_argument("--workers", type=int, default=2, help="rollout worker processes")
+    online.add_argument("--workers", type=int, default=2, help="rollout worker processes (or Ray actors)")
+    online.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        help="rollout workers as local processes (default) or Ray actors, learner here",
+    )
+    online.add_argument(
+        "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
+    )
     online.add_argument("--epochs", type=int, help="epochs (default 20; with --resume: extend to this many)")
     online.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
     online.add_argument("--episodes-per-worker", type=int, default=2, help="episodes per worker per cycle")
@@ -155,6 +164,7 @@ def run_online(args: argparse.Namespace, run: RunDirectory, config: OnlineConfig
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-train``."""
     args = build_parser().parse_args(argv)
+    run: RunDirectory | None = None
     try:
         if args.resume:
             run = RunDirectory.open(args.resume)
@@ -163,8 +173,13 @@ def main(argv: list[str] | None = None) -> int:
                 config = OfflineConfig.from_dict(saved)
             else:
                 config = OnlineConfig.from_dict(saved)
+                changes = {}
                 if args.epochs is not None and args.epochs != config.epochs:
-                    config = dataclasses.replace(config, epochs=args.epochs)
+                    changes["epochs"] = args.epochs
+                if args.backend is not None:  # where the workers run does not change the results
+                    changes.update(backend=args.backend, address=args.address)
+                if changes:
+                    config = dataclasses.replace(config, **changes)
                     run.save_config(config.as_dict())
             resume = True
         else:
@@ -206,6 +221,8 @@ def main(argv: list[str] | None = None) -> int:
                     record=args.record,
                     seed=args.seed,
                     threads=threads or 1,
+                    backend=args.backend or "local",
+                    address=args.address,
                     sac=sac_config(args, offline=False),
                 )
                 out = args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}"
@@ -223,8 +240,14 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:  # a bad argument value
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
+    except (ClusterError, RuntimeError) as error:  # workers lost; the last checkpoint is intact
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        if run is not None:
+            print(f"{PROG}: continue with: lanro-train --resume {run.path}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; continue with: lanro-train --resume {run.path}", file=sys.stderr)
+        where = f"; continue with: lanro-train --resume {run.path}" if run is not None else ""
+        print(f"{PROG}: interrupted{where}", file=sys.stderr)
         return 130
     print(
         f"run {run.path}: eval success {last.get('eval_success', float('nan')):.2f} after "

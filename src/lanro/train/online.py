@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lanro.cluster import check_backend
 from lanro.collect.config import episode_seed
 from lanro.collect.shards import load_shard, save_shard, shard_path
 from lanro.datasets import schema as s
@@ -38,6 +39,7 @@ from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.checkpoint import load_agent, save_agent
 from lanro.train.evaluation import EvalResult, evaluation_seeds
 from lanro.train.hipss_companion import HipssCompanion
+from lanro.train.ray_workers import RayRolloutWorkers
 from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
 from lanro.train.run_dir import RunDirectory, RunError
 from lanro.train.workers import PolicySnapshot, RolloutWorkers
@@ -69,6 +71,8 @@ class OnlineConfig:
     record: str | None = None
     seed: int = 0
     threads: int = 1  # env workers share the cores: more learner threads spin-wait and collapse
+    backend: str = "local"  # rollout workers as local processes or as Ray actors
+    address: str | None = None  # with backend "ray": the cluster (None: a private local instance)
     sac: SacConfig = field(default_factory=SacConfig)
 
     def __post_init__(self) -> None:
@@ -81,6 +85,9 @@ class OnlineConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
         if self.workers < 0:
             raise ValueError("--workers must be 0 (roll out in the learner) or more")
+        check_backend(self.backend)
+        if self.backend == "ray" and self.workers < 1:
+            raise ValueError("--backend ray needs --workers 1 or more (the Ray actors)")
 
     @property
     def uses_expert(self) -> bool:
@@ -242,6 +249,15 @@ def write_recording(run: RunDirectory, config: OnlineConfig, language: Language,
         return writer.close()
 
 
+def rollout_workers(config: OnlineConfig, sizes: Sizes) -> RolloutWorkers | RayRolloutWorkers:
+    """The run's rollout workers: local processes or Ray actors."""
+    if config.backend == "ray":
+        return RayRolloutWorkers(
+            config.workers, config.env_kwargs(), sizes, config.sac.one_hot, config.address
+        )
+    return RolloutWorkers(config.workers, config.env_kwargs(), sizes, config.sac.one_hot)
+
+
 def train_online(
     config: OnlineConfig,
     run: RunDirectory,
@@ -264,7 +280,7 @@ def train_online(
     last: dict = {}
     clock = time.perf_counter()
     with (
-        RolloutWorkers(config.workers, config.env_kwargs(), sizes, config.sac.one_hot) as workers,
+        rollout_workers(config, sizes) as workers,
         torch_threads(config.threads),
     ):
         while state.epoch < config.epochs:
