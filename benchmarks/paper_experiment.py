@@ -3,6 +3,7 @@ offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPS
 
     .venv/bin/python benchmarks/paper_experiment.py --budget 20000 --seeds 0 1 --out paper-runs
     .venv/bin/python benchmarks/paper_experiment.py --modes default colorshape --methods lcsac hipss
+    .venv/bin/python benchmarks/paper_experiment.py --preset small --out paper-runs-small
 
 ``--budget`` is the number of true env steps per online cell (rounded to whole epochs of ``--cycles``
 cycles x workers x 2 episodes x 50 steps); the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
@@ -28,6 +29,9 @@ from lanro.train.cli import main as train
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
+GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
+# --preset small: every mode, one seed, in under 30 minutes on 2 cores (see the README)
+SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 600, "eval_episodes": 20}
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
@@ -90,8 +94,9 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
     return runs
 
 
-def dataset(path: Path, command: list[str]) -> Path:
-    """Create a dataset with ``command`` unless a valid one is already there."""
+def dataset(path: Path, command: list[str]) -> Path | None:
+    """Create a dataset with ``command`` unless a valid one is already there; None when HIPSS did not
+    pass its gate (too few successful episodes to learn from)."""
     try:
         LanroDataset(path)
         return path
@@ -101,6 +106,8 @@ def dataset(path: Path, command: list[str]) -> Path:
         code = collect([*command[1:], "--out", str(path), "--overwrite"])
     else:
         code = relabel([*command[1:], "--out", str(path), "--overwrite"])
+    if code == GATE_NOT_PASSED:
+        return None
     if code != 0:
         raise SystemExit(f"creating {path} failed with exit code {code}")
     return path
@@ -142,7 +149,11 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                 "--overwrite",
             ],
         )
+        if hipss is None:
+            print(f"offline {mode:<10} hipss : the HIPSS model did not pass its gate; no HIPSS cells")
         for name, path in (("raw", raw), ("heir", heir), ("hipss", hipss)):
+            if path is None:
+                continue
             for seed in args.seeds:
                 out = args.out / "offline" / f"{mode}-{name}-{seed}"
                 cell = [
@@ -196,7 +207,15 @@ def main() -> None:
     parser.add_argument("--skip-online", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("paper-runs"))
+    parser.add_argument(
+        "--preset",
+        choices=["small"],
+        help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 600 --eval-episodes 20",
+    )
     args = parser.parse_args()
+    if args.preset == "small":
+        for name, value in SMALL.items():
+            setattr(args, name, value)
     started = time.perf_counter()
     if not args.skip_online:
         report(online_grid(args), args.out / "online.png", "online (the paper's setting)")
