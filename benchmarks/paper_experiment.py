@@ -31,7 +31,7 @@ MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (see the README)
-SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 600, "eval_episodes": 20}
+SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500, "eval_episodes": 20}
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
@@ -210,7 +210,7 @@ def main() -> None:
     parser.add_argument(
         "--preset",
         choices=["small"],
-        help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 600 --eval-episodes 20",
+        help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20",
     )
     args = parser.parse_args()
     if args.preset == "small":

@@ -7,8 +7,9 @@ and writes the shards into the dataset in episode order, so the dataset has the 
 collection with the same arguments.
 
 Failures: an actor whose process dies (a crash, a preempted node) is restarted and its shard rolled out
-again; a shard file is only ever replaced whole, by the same episodes, so nothing is duplicated or lost.
-An error inside a shard (a bug, a bad checkpoint) is not retried: it stops the collection, and
+again, and so is a shard whose saving failed with an ``OSError`` (a shared filesystem's hiccup); a shard
+file is only ever replaced whole, by the same episodes, so nothing is duplicated or lost. Any other
+error inside a shard (a bug, a bad checkpoint) would fail again: it stops the collection, and
 ``--resume`` keeps every shard already saved.
 """
 
@@ -71,7 +72,8 @@ def run_shards_ray(
 
         def submit(actor) -> None:
             first, size = queue.pop()
-            running[actor.collect.remote(str(directory), first, size)] = (actor, first)
+            call = actor.collect.options(retry_exceptions=[OSError])  # e.g. a shared filesystem hiccup
+            running[call.remote(str(directory), first, size)] = (actor, first)
 
         for actor in actors:
             if queue:
