@@ -213,9 +213,10 @@ def main() -> None:
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20",
     )
     args = parser.parse_args()
-    if args.preset == "small":
+    if args.preset == "small":  # options given explicitly still win
         for name, value in SMALL.items():
-            setattr(args, name, value)
+            if getattr(args, name) == parser.get_default(name):
+                setattr(args, name, value)
     started = time.perf_counter()
     if not args.skip_online:
         report(online_grid(args), args.out / "online.png", "online (the paper's setting)")
