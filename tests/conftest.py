@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
+import time
 
 import pytest
 
@@ -104,6 +108,34 @@ def find_processes():
     """PIDs of the processes whose command line starts with a title (Ray names its workers
     ``ray::Class.method``)."""
     return processes_titled
+
+
+@pytest.fixture
+def kill_when_busy():
+    """A context manager: while its block runs, SIGKILL the first process whose title starts with the
+    given one (a Ray actor busy in a method); yields the list of killed PIDs."""
+
+    @contextlib.contextmanager
+    def killer(title: str, within_s: float = 60.0):
+        killed: list[int] = []
+
+        def watch() -> None:
+            deadline = time.monotonic() + within_s
+            while not killed and time.monotonic() < deadline:
+                busy = processes_titled(title)
+                if busy:
+                    os.kill(busy[0], signal.SIGKILL)
+                    killed.append(busy[0])
+                time.sleep(0.02)
+
+        thread = threading.Thread(target=watch)
+        thread.start()
+        try:
+            yield killed
+        finally:
+            thread.join()
+
+    return killer
 
 
 def processes_titled(title: str, anywhere: bool = False) -> list[int]:

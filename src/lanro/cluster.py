@@ -16,6 +16,7 @@ from types import ModuleType
 
 BACKENDS = ("local", "ray")
 LOCAL_ADDRESS = "local"
+RESTARTS = 3  # times a dead actor is restarted (and its call retried) before the work fails
 
 
 class ClusterError(RuntimeError):
@@ -70,3 +71,18 @@ def ray_session(address: str | None, num_cpus: int | None = None) -> Iterator[Mo
 def cluster_cpus(ray: ModuleType) -> int:
     """CPUs the connected cluster offers (at least one)."""
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+
+def restartable_actor(ray: ModuleType, actor: type):
+    """``actor`` as a one-CPU Ray actor class that is restarted, and its calls retried, when its
+    process dies."""
+    return ray.remote(num_cpus=1, max_restarts=RESTARTS, max_task_retries=RESTARTS)(actor)
+
+
+def single_threaded_worker() -> None:
+    """Call first in an actor: one thread for OpenMP and torch, as every worker process of the
+    toolkit uses (several threads per worker oversubscribe the cores)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)

@@ -3,10 +3,8 @@ a killed actor's shard rolled out again without duplicates or losses, clean shut
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -48,23 +46,10 @@ def test_ray_gives_the_fingerprint_of_a_local_collection(ray_local, local_refere
 
 
 def test_a_killed_actor_is_restarted_and_its_shard_redone(
-    ray_local, local_reference, tmp_path, find_processes
+    ray_local, local_reference, tmp_path, kill_when_busy
 ):
-    killed: list[int] = []
-
-    def kill_a_busy_actor() -> None:
-        deadline = time.monotonic() + 30
-        while not killed and time.monotonic() < deadline:
-            busy = find_processes("ray::ShardCollector.collect")
-            if busy:
-                os.kill(busy[0], signal.SIGKILL)
-                killed.append(busy[0])
-            time.sleep(0.05)
-
-    killer = threading.Thread(target=kill_a_busy_actor)
-    killer.start()
-    summary = collect(CONFIG, tmp_path / "ray", workers=2, backend="ray")
-    killer.join()
+    with kill_when_busy("ray::ShardCollector.collect", within_s=30) as killed:
+        summary = collect(CONFIG, tmp_path / "ray", workers=2, backend="ray")
     assert killed, "no collecting actor was found to kill"
     assert summary.fingerprint == local_reference.fingerprint
     assert summary.episodes == 60

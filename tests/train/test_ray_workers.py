@@ -2,10 +2,6 @@
 instance: the same episodes, so the same metrics and reports, as with local worker processes."""
 
 import json
-import os
-import signal
-import threading
-import time
 
 import pytest
 
@@ -36,23 +32,10 @@ def test_online_training_with_ray_actors_equals_local_workers(ray_local, local_r
     assert json.loads((out / "config.json").read_text())["backend"] == "ray"
 
 
-def test_a_killed_rollout_actor_is_restarted(ray_local, local_run, tmp_path, find_processes):
-    killed: list[int] = []
-
-    def kill_one() -> None:
-        deadline = time.monotonic() + 60
-        while not killed and time.monotonic() < deadline:
-            busy = find_processes("ray::EpisodeActor.run")
-            if busy:
-                os.kill(busy[0], signal.SIGKILL)
-                killed.append(busy[0])
-            time.sleep(0.02)
-
-    killer = threading.Thread(target=kill_one)
-    killer.start()
+def test_a_killed_rollout_actor_is_restarted(ray_local, local_run, tmp_path, kill_when_busy):
     out = tmp_path / "ray"
-    assert train([*ONLINE, "--backend", "ray", "--out", str(out)]) == 0
-    killer.join()
+    with kill_when_busy("ray::EpisodeActor.run") as killed:
+        assert train([*ONLINE, "--backend", "ray", "--out", str(out)]) == 0
     assert killed
     assert rows(out) == rows(local_run)
 

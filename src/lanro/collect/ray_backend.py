@@ -6,9 +6,10 @@ directory (which must be on a filesystem every node sees). The driver hands a sh
 and writes the shards into the dataset in episode order, so the dataset has the fingerprint of a local
 collection with the same arguments.
 
-Failures: an actor whose process dies (a crash, a preempted node) is restarted and its shard rolled out
-again, and so is a shard whose saving failed with an ``OSError`` (a shared filesystem's hiccup); a shard
-file is only ever replaced whole, by the same episodes, so nothing is duplicated or lost. Any other
+Failures: an actor whose process dies (a crash, a preempted node) is restarted (up to
+``lanro.cluster.RESTARTS`` times) and its shard rolled out again, and so is a shard whose saving failed
+with an ``OSError`` (a shared filesystem's hiccup); a shard file is only ever replaced whole, by the
+same episodes, so nothing is duplicated or lost. Any other
 error inside a shard (a bug, a bad checkpoint) would fail again: it stops the collection, and
 ``--resume`` keeps every shard already saved.
 """
@@ -19,22 +20,17 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from lanro.cluster import cluster_cpus, ray_session
+from lanro.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
 from lanro.collect.config import CollectConfig
-
-RESTARTS = 3  # times a dead actor is restarted (and its shard retried) before the collection fails
 
 
 class ShardCollector:
     """A Ray actor: one env and policy, rolling out shards of a collection."""
 
     def __init__(self, config: dict) -> None:
-        os.environ.setdefault("OMP_NUM_THREADS", "1")
-        import torch
-
         from lanro.collect.collector import EpisodeSource
 
-        torch.set_num_threads(1)
+        single_threaded_worker()
         self.source = EpisodeSource(CollectConfig.from_dict(config))
 
     def collect(self, directory: str, first: int, count: int) -> list[tuple[bool, bool]]:
@@ -64,7 +60,7 @@ def run_shards_ray(
     if not todo:
         return
     with ray_session(address, num_cpus=workers) as ray:
-        actor_class = ray.remote(num_cpus=1, max_restarts=RESTARTS, max_task_retries=RESTARTS)(ShardCollector)
+        actor_class = restartable_actor(ray, ShardCollector)
         count = min(workers or cluster_cpus(ray), len(todo))
         actors = [actor_class.remote(config.to_dict()) for _ in range(count)]
         queue = list(reversed(todo))

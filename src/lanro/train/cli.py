@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from lanro.cluster import BACKENDS, ClusterError
+from lanro.cluster import BACKENDS
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.progress import progress_bar
@@ -240,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:  # a bad argument value
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
-    except (ClusterError, RuntimeError) as error:  # workers lost; the last checkpoint is intact
+    except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
         print(f"{PROG}: error: {error}", file=sys.stderr)
         if run is not None:
             print(f"{PROG}: continue with: lanro-train --resume {run.path}", file=sys.stderr)

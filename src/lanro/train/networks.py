@@ -32,6 +32,18 @@ class Instructions:
         self.unique = tokens[first]
 
 
+def padded(tokens: torch.Tensor) -> bool:
+    """Whether any instruction of (U, L) ``tokens`` ends in padding (token 0)."""
+    return bool((tokens == 0).any())
+
+
+def at_last_word(outputs: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+    """GRU outputs (..., U, L, H) at each instruction's last word (padding comes at the end): (..., U, H)."""
+    last = ((tokens != 0).sum(dim=1).clamp_min(1) - 1).view(-1, 1, 1)
+    index = last.expand(*outputs.shape[:-3], -1, 1, outputs.shape[-1])
+    return outputs.gather(-2, index).squeeze(-2)
+
+
 class LanguageEncoder(nn.Module):
     """Word embedding (size 32, padding 0) or one-hot words, then a 1-layer GRU (32): its output at the
     last word (padding at the end is skipped).
@@ -59,11 +71,9 @@ class LanguageEncoder(nn.Module):
         else:
             words = self.embedding(tokens)
         outputs, last = self.gru(words)
-        lengths = (tokens != 0).sum(dim=1)
-        if bool((lengths == tokens.shape[1]).all()):
-            return last[0]
-        index = (lengths.clamp_min(1) - 1).view(-1, 1, 1).expand(-1, 1, outputs.shape[-1])
-        return outputs.gather(1, index).squeeze(1)
+        if padded(tokens):
+            return at_last_word(outputs, tokens)
+        return last[0]
 
 
 def encode_together(encoders: list[LanguageEncoder], instructions: Instructions) -> list[torch.Tensor]:
@@ -102,13 +112,7 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
         candidate = torch.tanh(current[..., 2 * size :] + reset * recurrent[..., 2 * size :])
         hidden = candidate + update * (hidden - candidate)
         outputs.append(hidden)
-    lengths = (tokens != 0).sum(dim=1)
-    if bool((lengths == length).all()):
-        features = hidden
-    else:
-        stacked = torch.stack(outputs, dim=2)  # (G, U, L, H)
-        index = (lengths.clamp_min(1) - 1).view(1, -1, 1, 1).expand(count, -1, 1, size)
-        features = stacked.gather(2, index).squeeze(2)
+    features = at_last_word(torch.stack(outputs, dim=2), tokens) if padded(tokens) else hidden
     gathered = features[:, instructions.inverse]
     return [
         feature if any(p.requires_grad for p in encoder.parameters()) else feature.detach()
@@ -200,14 +204,13 @@ class Critic(nn.Module):
     def q_from(self, state_part: torch.Tensor, action: torch.Tensor, frozen: bool = False) -> torch.Tensor:
         """(B,) Q values from :meth:`state_part` and actions. ``frozen``: the critic's own weights take no
         gradient (it still flows to ``action``), as in the policy's loss."""
-        layers = (self.action, self.head_action, self.out)
-        weights = [(layer.weight, layer.bias) for layer in layers]
-        if frozen:
-            weights = [(w.detach(), None if b is None else b.detach()) for w, b in weights]
-        (w_a, b_a), (w_h, _), (w_o, b_o) = weights
-        features = torch.relu_(F.linear(action, w_a, b_a))
-        hidden = torch.relu_(torch.addmm(state_part, features, w_h.t()))
-        return F.linear(hidden, w_o, b_o).squeeze(1)
+
+        def weight(tensor: torch.Tensor) -> torch.Tensor:
+            return tensor.detach() if frozen else tensor
+
+        features = torch.relu_(F.linear(action, weight(self.action.weight), weight(self.action.bias)))
+        hidden = torch.relu_(torch.addmm(state_part, features, weight(self.head_action.weight).t()))
+        return F.linear(hidden, weight(self.out.weight), weight(self.out.bias)).squeeze(1)
 
 
 class Critics(nn.Module):

@@ -8,15 +8,12 @@ An actor whose process dies is restarted and its jobs rolled out again.
 
 from __future__ import annotations
 
-import os
 from contextlib import ExitStack
 
-from lanro.cluster import cluster_cpus, ray_session
+from lanro.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
 from lanro.datasets.episode import EpisodeRecord
 from lanro.train.agent import Sizes
 from lanro.train.workers import PolicySnapshot
-
-RESTARTS = 3
 
 
 class EpisodeActor:
@@ -26,12 +23,9 @@ class EpisodeActor:
     def __init__(
         self, env_kwargs: dict, sizes: dict, one_hot: bool, vocabularies: tuple | None = None
     ) -> None:
-        os.environ.setdefault("OMP_NUM_THREADS", "1")
-        import torch
-
         from lanro.env import LanroEnv
 
-        torch.set_num_threads(1)
+        single_threaded_worker()
         self.env = LanroEnv(**env_kwargs)
         self.sizes, self.one_hot, self.vocabularies = Sizes(**sizes), one_hot, vocabularies
 
@@ -69,9 +63,7 @@ class RayRolloutWorkers:
         self._stack = ExitStack()
         self._ray = self._stack.enter_context(ray_session(address, num_cpus=count))
         self.count = count or cluster_cpus(self._ray)
-        actor_class = self._ray.remote(num_cpus=1, max_restarts=RESTARTS, max_task_retries=RESTARTS)(
-            EpisodeActor
-        )
+        actor_class = restartable_actor(self._ray, EpisodeActor)
         self._actors = [
             actor_class.remote(env_kwargs, sizes.__dict__, one_hot, vocabularies) for _ in range(self.count)
         ]
