@@ -96,7 +96,7 @@ def test_deduplicated_language_features_equal_the_per_row_ones():
         tokens = torch.tensor([[8, 7, 5, 6], [8, 7, 1, 6], [8, 7, 5, 6], [4, 7, 3, 0], [4, 7, 3, 0]])
         instructions = Instructions(tokens)
         assert len(instructions.unique) == 3
-        torch.testing.assert_close(encoder(instructions), encoder.encode(tokens))
+        torch.testing.assert_close(encoder(instructions).rows(), encoder.encode(tokens))
 
 
 def test_bc_term_pulls_the_policy_towards_the_data():
@@ -185,10 +185,10 @@ def test_grouped_language_encoding_equals_each_encoder():
         encoders[2].requires_grad_(False)
         together = encode_together(encoders, instructions)
         for encoder, features in zip(encoders, together, strict=True):
-            torch.testing.assert_close(features, encoder.encode(tokens), rtol=1e-5, atol=1e-6)
-        assert together[0].requires_grad and not together[2].requires_grad
+            torch.testing.assert_close(features.rows(), encoder.encode(tokens), rtol=1e-5, atol=1e-6)
+        assert together[0].unique.requires_grad and not together[2].unique.requires_grad
         # gradients reach each encoder's own parameters as if it ran alone
-        together[1].pow(2).sum().backward()
+        together[1].rows().pow(2).sum().backward()
         alone = LanguageEncoder(9, one_hot=one_hot)
         alone.load_state_dict(encoders[1].state_dict())
         alone.encode(tokens).pow(2).sum().backward()

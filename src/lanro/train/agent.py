@@ -119,8 +119,8 @@ class LcsacAgent:
         q_values, q_pi = [], []
         for critic, critic_language in zip(self.critics.members, critic_languages, strict=True):
             state_part = critic.state_part(state, critic_language)
-            q_values.append(critic.q_from(state_part, batch.action))
             q_pi.append(critic.q_from(state_part.detach(), action, frozen=True))
+            q_values.append(critic.q_from(state_part, batch.action, last_use=True))
         q_data = torch.stack(q_values)
         critic_loss = F.mse_loss(q_data, target.expand_as(q_data), reduction="none").mean(dim=1).sum()
         actor_loss = (alpha * log_prob - torch.stack(q_pi).min(dim=0).values).mean()

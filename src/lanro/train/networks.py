@@ -6,6 +6,7 @@ Observations reaching these modules are already normalised (see ``normaliser.py`
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -30,6 +31,38 @@ class Instructions:
         first = torch.full((len(unique_codes),), len(codes), dtype=torch.int64)
         first.scatter_reduce_(0, self.inverse, torch.arange(len(codes)), reduce="amin")
         self.unique = tokens[first]
+
+
+@dataclass(frozen=True)
+class LanguageFeatures:
+    """Language features of a deduplicated batch: ``unique`` (U, 32), one row per distinct instruction,
+    and ``inverse`` (B,) mapping each batch row to its instruction. They stay per instruction: the
+    layers that take them compute their language block once per instruction (:func:`joint_linear`)."""
+
+    unique: torch.Tensor
+    inverse: torch.Tensor
+
+    def rows(self) -> torch.Tensor:
+        """(B, 32) features, one row per batch row."""
+        return self.unique[self.inverse]
+
+    def detach(self) -> LanguageFeatures:
+        """The same features without gradient."""
+        return LanguageFeatures(self.unique.detach(), self.inverse)
+
+
+def joint_linear(layer: nn.Linear, features: torch.Tensor, language: LanguageFeatures) -> torch.Tensor:
+    """``layer`` applied to the concatenation [features, language rows], without building it.
+
+    The weight's language columns (and the bias) act once per distinct instruction, and the result is
+    gathered to the batch rows as the starting value of the feature block's matrix product: the same
+    function as ``layer(torch.cat([features, language.rows()], 1))`` with fewer multiply-adds and no
+    (B, 160) copy; the product accumulates in place into the gathered rows.
+    """
+    weight, bias = layer.weight, layer.bias
+    width = features.shape[1]
+    per_instruction = F.linear(language.unique, weight[:, width:], bias)
+    return per_instruction.index_select(0, language.inverse).addmm_(features, weight[:, :width].t())
 
 
 def padded(tokens: torch.Tensor) -> bool:
@@ -60,9 +93,9 @@ class LanguageEncoder(nn.Module):
         self.embedding = None if one_hot else nn.Embedding(vocabulary_size, size, padding_idx=0)
         self.gru = nn.GRU(vocabulary_size if one_hot else size, size, batch_first=True)
 
-    def forward(self, instructions: Instructions) -> torch.Tensor:
-        """(B, 32) features of a deduplicated instruction batch."""
-        return self.encode(instructions.unique)[instructions.inverse]
+    def forward(self, instructions: Instructions) -> LanguageFeatures:
+        """Features of a deduplicated instruction batch."""
+        return LanguageFeatures(self.encode(instructions.unique), instructions.inverse)
 
     def encode(self, tokens: torch.Tensor) -> torch.Tensor:
         """Features of every row of ``tokens``, computed row by row (no deduplication)."""
@@ -76,8 +109,8 @@ class LanguageEncoder(nn.Module):
         return last[0]
 
 
-def encode_together(encoders: list[LanguageEncoder], instructions: Instructions) -> list[torch.Tensor]:
-    """(B, 32) features of ``instructions`` from each encoder, computed as one grouped GRU.
+def encode_together(encoders: list[LanguageEncoder], instructions: Instructions) -> list[LanguageFeatures]:
+    """Features of ``instructions`` from each encoder, computed as one grouped GRU.
 
     The encoders' weights are stacked so that every GRU step is one batched matrix product for all of
     them: the same function as calling each encoder (PyTorch's GRU equations, gate order r, z, n), with
@@ -113,10 +146,12 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
         hidden = candidate + update * (hidden - candidate)
         outputs.append(hidden)
     features = at_last_word(torch.stack(outputs, dim=2), tokens) if padded(tokens) else hidden
-    gathered = features[:, instructions.inverse]
     return [
-        feature if any(p.requires_grad for p in encoder.parameters()) else feature.detach()
-        for feature, encoder in zip(gathered, encoders, strict=True)
+        LanguageFeatures(
+            feature if any(p.requires_grad for p in encoder.parameters()) else feature.detach(),
+            instructions.inverse,
+        )
+        for feature, encoder in zip(features, encoders, strict=True)
     ]
 
 
@@ -137,10 +172,10 @@ class Actor(nn.Module):
         return self.distribution_from(obs, self.language(tokens))
 
     def distribution_from(
-        self, obs: torch.Tensor, language: torch.Tensor
+        self, obs: torch.Tensor, language: LanguageFeatures
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`distribution` from already encoded (B, 32) language features."""
-        features = torch.relu_(self.trunk(torch.cat([self.observation(obs), language], dim=1)))
+        """:meth:`distribution` from already encoded language features."""
+        features = torch.relu_(joint_linear(self.trunk, self.observation(obs), language))
         mean, log_std = self.heads(features).chunk(2, dim=1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
@@ -194,22 +229,29 @@ class Critic(nn.Module):
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(B,) Q values."""
-        return self.q_from(self.state_part(obs, self.language(tokens)), action)
+        return self.q_from(self.state_part(obs, self.language(tokens)), action, last_use=True)
 
-    def state_part(self, obs: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
+    def state_part(self, obs: torch.Tensor, language: LanguageFeatures) -> torch.Tensor:
         """(B, 256) pre-activation of the hidden layer without its action block (bias included), from
-        observations and this critic's (B, 32) language features."""
-        return self.head_state(torch.cat([self.observation(obs), language], dim=1))
+        observations and this critic's language features."""
+        return joint_linear(self.head_state, self.observation(obs), language)
 
-    def q_from(self, state_part: torch.Tensor, action: torch.Tensor, frozen: bool = False) -> torch.Tensor:
+    def q_from(
+        self, state_part: torch.Tensor, action: torch.Tensor, frozen: bool = False, last_use: bool = False
+    ) -> torch.Tensor:
         """(B,) Q values from :meth:`state_part` and actions. ``frozen``: the critic's own weights take no
-        gradient (it still flows to ``action``), as in the policy's loss."""
+        gradient (it still flows to ``action``), as in the policy's loss. ``last_use``: ``state_part`` is
+        not needed afterwards, so the hidden layer is computed in its memory."""
 
         def weight(tensor: torch.Tensor) -> torch.Tensor:
             return tensor.detach() if frozen else tensor
 
         features = torch.relu_(F.linear(action, weight(self.action.weight), weight(self.action.bias)))
-        hidden = torch.relu_(torch.addmm(state_part, features, weight(self.head_action.weight).t()))
+        action_block = weight(self.head_action.weight).t()
+        if last_use:
+            hidden = torch.relu_(state_part.addmm_(features, action_block))
+        else:
+            hidden = torch.relu_(torch.addmm(state_part, features, action_block))
         return F.linear(hidden, weight(self.out.weight), weight(self.out.bias)).squeeze(1)
 
 
@@ -233,11 +275,11 @@ class Critics(nn.Module):
         """(count, B) Q values."""
         return torch.stack([critic(obs, action, tokens) for critic in self.members])
 
-    def from_language(self, obs: torch.Tensor, action: torch.Tensor, languages: list[torch.Tensor]):
+    def from_language(self, obs: torch.Tensor, action: torch.Tensor, languages: list[LanguageFeatures]):
         """(count, B) Q values from each member's already encoded language features."""
         return torch.stack(
             [
-                critic.q_from(critic.state_part(obs, language), action)
+                critic.q_from(critic.state_part(obs, language), action, last_use=True)
                 for critic, language in zip(self.members, languages, strict=True)
             ]
         )
