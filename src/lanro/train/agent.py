@@ -69,6 +69,9 @@ class LcsacAgent:
             count = 2 if config.twin_critics else 1
             self.critics = Critics(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
+        # loading a checkpoint copies into these same tensors, so the lists stay valid
+        self._target_parameters = list(self.targets.parameters())
+        self._online_parameters = list(self.critics.parameters())
         self.log_alpha = torch.tensor(
             [float(torch.log(torch.tensor(config.alpha or config.initial_alpha)))], requires_grad=True
         )
@@ -156,11 +159,8 @@ class LcsacAgent:
 
     @torch.no_grad()
     def soft_update(self) -> None:
-        """target <- (1 - tau) target + tau online."""
-        tau = self.config.tau
-        targets, online = list(self.targets.parameters()), list(self.critics.parameters())
-        torch._foreach_mul_(targets, 1.0 - tau)
-        torch._foreach_add_(targets, online, alpha=tau)
+        """target <- target + tau (online - target), in one pass over the parameters."""
+        torch._foreach_lerp_(self._target_parameters, self._online_parameters, self.config.tau)
 
     @torch.no_grad()
     def act(self, observation, instruction, deterministic: bool = False, generator=None):
