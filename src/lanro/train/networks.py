@@ -133,16 +133,17 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
     count, rows, length, _ = words.shape
     size = w_hh.shape[2]
     inputs = torch.baddbmm(b_ih[:, None], words.reshape(count, rows * length, -1), w_ih.transpose(1, 2))
-    inputs = inputs.view(count, rows, length, 3 * size)
+    # input gates of every step, split once: (G, U, 2H) reset-update and (G, U, H) candidate parts
+    input_gates, input_candidates = inputs.view(count, rows, length, 3 * size).split([2 * size, size], -1)
     hidden = words.new_zeros(count, rows, size)
     w_hh_t = w_hh.transpose(1, 2)
     outputs = []
-    for step in range(length):
-        recurrent = torch.baddbmm(b_hh[:, None], hidden, w_hh_t)
-        current = inputs[:, :, step]
-        reset_update = torch.sigmoid(current[..., : 2 * size] + recurrent[..., : 2 * size])
-        reset, update = reset_update[..., :size], reset_update[..., size:]
-        candidate = torch.tanh(current[..., 2 * size :] + reset * recurrent[..., 2 * size :])
+    for gates, candidates in zip(input_gates.unbind(2), input_candidates.unbind(2), strict=True):
+        recurrent_gates, recurrent_candidate = torch.baddbmm(b_hh[:, None], hidden, w_hh_t).split(
+            [2 * size, size], -1
+        )
+        reset, update = torch.sigmoid(gates + recurrent_gates).chunk(2, -1)
+        candidate = torch.tanh(candidates + reset * recurrent_candidate)
         hidden = candidate + update * (hidden - candidate)
         outputs.append(hidden)
     features = at_last_word(torch.stack(outputs, dim=2), tokens) if padded(tokens) else hidden
