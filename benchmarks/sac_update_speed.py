@@ -248,14 +248,17 @@ def main() -> None:
         results["sb3"].append(sb3(model, args.updates, args.batch))
     best = {k: max(v) for k, v in results.items()}
     # rounds alternate the three, so a per-round ratio compares runs seconds apart on a noisy machine
-    round_ratio = np.median(np.array(results["ours"]) / np.array(results["sb3"]))
+    round_ratios = np.array(results["ours"]) / np.array(results["sb3"])
     print(f"batch {args.batch}, 1 torch thread, best of {args.repeats} x {args.updates} updates")
     print(f"  ours (sampling included) {best['ours']:6.1f} updates/s")
     print(f"  floor (bare loop)        {best['floor']:6.1f} updates/s")
     print(f"  Stable-Baselines3 SAC    {best['sb3']:6.1f} updates/s")
     print(f"  ours / SB3   = {best['ours'] / best['sb3']:.2f} (target >= 1.5)")
     print(f"  ours / floor = {best['ours'] / best['floor']:.2f} (target >= 0.9)")
-    print(f"  ours / SB3, median of the {args.repeats} rounds = {round_ratio:.2f}")
+    print(
+        f"  ours / SB3, median of the {args.repeats} rounds = {np.median(round_ratios):.2f}"
+        f" (rounds {round_ratios.min():.2f}-{round_ratios.max():.2f})"
+    )
     one = with_busy_core(ours, agent, replay, args.updates, args.batch)
     torch.set_num_threads(2)
     two = with_busy_core(ours, agent, replay, max(3, args.updates // 10), args.batch)
