@@ -6,7 +6,7 @@ import torch
 
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.batch import Batch
-from lanro.train.networks import Critic, Instructions, LanguageEncoder, encode_together
+from lanro.train.networks import Actor, Critic, Instructions, LanguageEncoder, encode_together
 
 SIZES = Sizes(observation=10, action=3, vocabulary=9)
 
@@ -121,6 +121,28 @@ def test_split_critic_head_is_one_layer_on_the_concatenation():
     hidden = torch.relu(joined @ weight.t() + critic.head_state.bias)
     expected = critic.out(hidden).squeeze(1)
     torch.testing.assert_close(critic(batch.state, batch.action, tokens), expected)
+
+
+def test_actor_language_block_per_instruction_is_the_layer_on_the_concatenation():
+    torch.manual_seed(5)
+    actor = Actor(10, 3, 9)
+    batch = fixed_batch(64)
+    features = torch.relu(actor.observation(batch.state))
+    language = actor.language.encode(batch.instruction)
+    hidden = torch.relu(actor.trunk(torch.cat([features, language], dim=1)))
+    expected_mean, expected_log_std = actor.heads(hidden).chunk(2, dim=1)
+    mean, log_std = actor.distribution(batch.state, Instructions(batch.instruction))
+    torch.testing.assert_close(mean, expected_mean)
+    torch.testing.assert_close(log_std, expected_log_std.clamp(-20, 2))
+
+
+def test_hidden_layer_in_place_on_last_use_equals_the_copy():
+    torch.manual_seed(6)
+    critic = Critic(10, 3, 9)
+    batch = fixed_batch(32)
+    state_part = critic.state_part(batch.state, critic.language(Instructions(batch.instruction)))
+    kept = critic.q_from(state_part, batch.action)
+    torch.testing.assert_close(critic.q_from(state_part, batch.action, last_use=True), kept)
 
 
 def test_the_policy_path_through_a_frozen_critic_trains_only_the_action():
