@@ -116,7 +116,7 @@ def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) ->
         )
         with torch.no_grad():
             na, nlp = squashed_sample(*actor.distribution_from(n, language))
-            q_next = torch.min(*targets_q(targets, n, na, (t0, t1))) - alpha * nlp
+            q_next = agent.targets.from_language(n, na, [t0, t1]).min(dim=0).values - alpha * nlp
             y = r + 0.98 * (1 - d) * q_next
         pa, lp = squashed_sample(*actor.distribution_from(s, language))
         part0, part1 = critics[0].state_part(s, l0), critics[1].state_part(s, l1)
@@ -137,11 +137,6 @@ def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) ->
                 for t, o in zip(targets.parameters(), critics.parameters(), strict=True):
                     t.mul_(0.95).add_(o, alpha=0.05)
     return updates / (time.perf_counter() - start)
-
-
-def targets_q(targets, obs, action, languages):
-    """Q values of each target critic from its language features."""
-    return [t.q_from(t.state_part(obs, lang), action) for t, lang in zip(targets, languages, strict=True)]
 
 
 def sb3_model(records: list[EpisodeRecord], batch: int):

@@ -274,7 +274,7 @@ class Critics(nn.Module):
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(count, B) Q values."""
-        return torch.stack([critic(obs, action, tokens) for critic in self.members])
+        return self.from_language(obs, action, [critic.language(tokens) for critic in self.members])
 
     def from_language(self, obs: torch.Tensor, action: torch.Tensor, languages: list[LanguageFeatures]):
         """(count, B) Q values from each member's already encoded language features."""
