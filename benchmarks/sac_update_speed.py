@@ -1,6 +1,6 @@
 """LCSAC update throughput against Stable-Baselines3 SAC and against a minimal PyTorch floor.
 
-    .venv/bin/python benchmarks/sac_update_speed.py [--updates 60] [--repeats 3] [--batch 1024]
+    .venv/bin/python benchmarks/sac_update_speed.py [--updates 60] [--repeats 5] [--batch 1024]
 
 Needs stable-baselines3 (``pip install -e '.[bench]'``). All three learn from the same 10,000 real
 transitions (random-policy Default episodes), batch 1024, one torch thread, alternating, best of
@@ -10,6 +10,9 @@ transitions (random-policy Default episodes), batch 1024, one torch thread, alte
     pre-normalised batch (no sampling, no normaliser, no statistics);
   - SB3: ``SAC("MlpPolicy")`` with net_arch [256, 256] (two critics, auto entropy) on the flattened
     observation (state + instruction tokens), ``model.train(gradient_steps, batch_size)``.
+It prints the best of the rounds and the median of the per-round ratios ours / SB3 with a bootstrap
+interval: rounds alternate the three, so a round's ratio compares runs seconds apart (more, shorter
+rounds, e.g. ``--updates 20 --repeats 20``, pair them more closely on a noisy machine).
 Then the thread check: our update with 1 and 2 torch threads while another process keeps one core
 busy (what env workers do during online training).
 """
@@ -191,6 +194,13 @@ def sb3(model, updates: int, batch: int) -> float:
     return updates / (time.perf_counter() - start)
 
 
+def median_interval(values: np.ndarray, resamples: int = 10_000) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the median of ``values`` (fixed generator)."""
+    rng = np.random.default_rng(0)
+    medians = np.median(rng.choice(values, size=(resamples, len(values))), axis=1)
+    return float(np.quantile(medians, 0.025)), float(np.quantile(medians, 0.975))
+
+
 def _busy(stop) -> None:
     while not stop.is_set():
         sum(i * i for i in range(10_000))
@@ -250,9 +260,11 @@ def main() -> None:
     print(f"  Stable-Baselines3 SAC    {best['sb3']:6.1f} updates/s")
     print(f"  ours / SB3   = {best['ours'] / best['sb3']:.2f} (target >= 1.5)")
     print(f"  ours / floor = {best['ours'] / best['floor']:.2f} (target >= 0.9)")
+    low, high = median_interval(round_ratios)
     print(
         f"  ours / SB3, median of the {args.repeats} rounds = {np.median(round_ratios):.2f}"
-        f" (rounds {round_ratios.min():.2f}-{round_ratios.max():.2f})"
+        f" (95 % bootstrap interval {low:.2f}-{high:.2f};"
+        f" rounds {round_ratios.min():.2f}-{round_ratios.max():.2f})"
     )
     one = with_busy_core(ours, agent, replay, args.updates, args.batch)
     torch.set_num_threads(2)
