@@ -5,8 +5,8 @@ import json
 import pytest
 
 from lanro.eval.cli import main
-from lanro.eval.policy_eval import wilson_interval
 from lanro.train.cli import main as train
+from lanro.train.evaluation import wilson_interval
 
 
 @pytest.fixture(scope="module")

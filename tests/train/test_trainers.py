@@ -7,6 +7,7 @@ import pytest
 from lanro.datasets.reader import LanroDataset
 from lanro.train.checkpoint import load_agent
 from lanro.train.cli import main
+from lanro.train.evaluation import wilson_interval
 from lanro.train.run_dir import RunDirectory
 
 OFFLINE = [
@@ -92,6 +93,10 @@ def test_online_runs_end_to_end(hindsight, tmp_path):
     assert [r["epoch"] for r in rows] == [1, 2]
     assert rows[-1]["env_steps"] == 2 * 2 * 1 * 50 and rows[-1]["updates"] == 2 * 2 * 3
     assert 0.0 <= rows[-1]["eval_success"] <= 1.0
+    low, high = rows[-1]["eval_success_ci95"]
+    successes = round(rows[-1]["eval_success"] * rows[-1]["eval_episodes"])
+    assert (low, high) == pytest.approx(wilson_interval(successes, rows[-1]["eval_episodes"]))
+    assert low <= rows[-1]["eval_success"] <= high and high - low > 0.1  # a handful of episodes: wide
     if hindsight.startswith("hipss") or hindsight.endswith("hipss"):
         assert "hipss_active" in rows[-1]
 

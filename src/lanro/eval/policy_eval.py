@@ -7,7 +7,6 @@ plus mean return and the wrong-object contact rate.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -20,27 +19,14 @@ from lanro.env import LanroEnv
 from lanro.env.modes import Mode
 from lanro.eval.video import record_videos
 from lanro.train.checkpoint import AgentCheckpointError, load_agent
-from lanro.train.evaluation import EVAL_SEED_BASE
+from lanro.train.evaluation import EVAL_SEED_BASE, wilson_interval
 from lanro.train.policy import AgentPolicy
 from lanro.train.run_dir import RunDirectory
-
-Z_95 = 1.959964
 
 
 def policy_eval_seed(seed: int, index: int) -> int:
     """Seed of evaluation episode ``index`` of seed set ``seed`` (disjoint from training seeds)."""
     return episode_seed(EVAL_SEED_BASE + 7919 + seed, index)
-
-
-def wilson_interval(successes: int, total: int) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if total == 0:
-        return 0.0, 1.0
-    p = successes / total
-    denominator = 1 + Z_95**2 / total
-    centre = (p + Z_95**2 / (2 * total)) / denominator
-    half = Z_95 * math.sqrt(p * (1 - p) / total + Z_95**2 / (4 * total**2)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def resolve_checkpoint(path: str | Path) -> Path:

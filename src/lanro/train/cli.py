@@ -249,8 +249,10 @@ def main(argv: list[str] | None = None) -> int:
         where = f"; continue with: lanro-train --resume {run.path}" if run is not None else ""
         print(f"{PROG}: interrupted{where}", file=sys.stderr)
         return 130
+    interval = last.get("eval_success_ci95")
+    spread = f" (95 % interval {interval[0]:.2f}-{interval[1]:.2f})" if interval else ""
     print(
-        f"run {run.path}: eval success {last.get('eval_success', float('nan')):.2f} after "
+        f"run {run.path}: eval success {last.get('eval_success', float('nan')):.2f}{spread} after "
         f"{last.get('updates', 0)} updates and {last.get('env_steps', 0)} env steps; "
         f"checkpoint {run.agent_path}, metrics {run.path / 'metrics.jsonl'}"
     )

@@ -3,6 +3,7 @@ measure), on seeds disjoint from training."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +13,18 @@ from lanro.collect.rollout import rollout
 from lanro.env import LanroEnv
 
 EVAL_SEED_BASE = 1_000_003  # evaluation episode seeds derive from this, never from a training seed
+Z_95 = 1.959964
+
+
+def wilson_interval(successes: int, total: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if total == 0:
+        return 0.0, 1.0
+    p = successes / total
+    denominator = 1 + Z_95**2 / total
+    centre = (p + Z_95**2 / (2 * total)) / denominator
+    half = Z_95 * math.sqrt(p * (1 - p) / total + Z_95**2 / (4 * total**2)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @dataclass(frozen=True)
@@ -19,6 +32,7 @@ class EvalResult:
     """Outcome of ``episodes`` evaluation episodes."""
 
     episodes: int
+    successes: int
     success_rate: float
     mean_return: float
     wrong_contact_rate: float
@@ -27,19 +41,23 @@ class EvalResult:
     @classmethod
     def of(cls, records: list) -> EvalResult:
         """Summarise evaluation episodes (:class:`EpisodeRecord`)."""
+        successes = sum(bool(r.is_success) for r in records)
         return cls(
             episodes=len(records),
-            success_rate=float(np.mean([r.is_success for r in records])),
+            successes=successes,
+            success_rate=successes / len(records) if records else 0.0,
             mean_return=float(np.mean([r.rewards.sum() for r in records])),
             wrong_contact_rate=float(np.mean([r.wrong_contact.any() for r in records])),
             steps=sum(r.length for r in records),
         )
 
     def as_dict(self) -> dict:
-        """JSON-ready fields."""
+        """JSON-ready fields; ``eval_success_ci95`` is the 95 % Wilson interval of the success rate (at 50
+        episodes it is about +-0.14, so epoch-to-epoch swings of that size are evaluation noise)."""
         return {
             "eval_episodes": self.episodes,
             "eval_success": self.success_rate,
+            "eval_success_ci95": list(wilson_interval(self.successes, self.episodes)),
             "eval_return": self.mean_return,
             "eval_wrong_contact": self.wrong_contact_rate,
         }
