@@ -19,7 +19,7 @@ from lanro.env import LanroEnv
 from lanro.env.modes import Mode
 from lanro.eval.video import record_videos
 from lanro.train.checkpoint import AgentCheckpointError, load_agent
-from lanro.train.evaluation import EVAL_SEED_BASE, wilson_interval
+from lanro.train.evaluation import EVAL_SEED_BASE, EvalResult
 from lanro.train.policy import AgentPolicy
 from lanro.train.run_dir import RunDirectory
 
@@ -127,26 +127,16 @@ def evaluate_policy(
             records = ray_rollouts(agent, meta, env_kwargs, seeds, address, workers)
         else:
             records = [rollout(env, policy, value) for value in seeds]
+        summary = EvalResult.of(records)
         rows = []
         for record in records:
             colour, shape = env.language.parse_object(record.instruction)
-            rows.append(
-                (
-                    record.instruction,
-                    colour,
-                    shape,
-                    record.is_success,
-                    float(record.rewards.sum()),
-                    bool(record.wrong_contact.any()),
-                )
-            )
+            rows.append((record.instruction, colour, shape, record.is_success))
         if videos:
             seeds = [policy_eval_seed(seed, index) for index in range(videos)]
             video_paths = [str(p) for p in record_videos(env, policy, seeds, video_dir or Path("videos"))]
     finally:
         env.close()
-    successes = sum(r[3] for r in rows)
-    low, high = wilson_interval(successes, len(rows))
 
     def breakdown(column: int) -> dict:
         groups: dict[str, list[bool]] = defaultdict(list)
@@ -159,11 +149,11 @@ def evaluate_policy(
         "fingerprint": meta["fingerprint"],
         "trained_mode": meta.get("mode"),
         "mode": Mode.parse(mode).value,
-        "episodes": len(rows),
-        "success_rate": successes / len(rows),
-        "success_ci95": [low, high],
-        "mean_return": float(np.mean([r[4] for r in rows])),
-        "wrong_contact_rate": float(np.mean([r[5] for r in rows])),
+        "episodes": summary.episodes,
+        "success_rate": summary.success_rate,
+        "success_ci95": list(summary.success_interval()),
+        "mean_return": summary.mean_return,
+        "wrong_contact_rate": summary.wrong_contact_rate,
         "per_instruction": breakdown(0),
         "per_colour": breakdown(1),
         "per_shape": breakdown(2),

@@ -33,7 +33,6 @@ class EvalResult:
 
     episodes: int
     successes: int
-    success_rate: float
     mean_return: float
     wrong_contact_rate: float
     steps: int
@@ -41,15 +40,22 @@ class EvalResult:
     @classmethod
     def of(cls, records: list) -> EvalResult:
         """Summarise evaluation episodes (:class:`EpisodeRecord`)."""
-        successes = sum(bool(r.is_success) for r in records)
         return cls(
             episodes=len(records),
-            successes=successes,
-            success_rate=successes / len(records) if records else 0.0,
-            mean_return=float(np.mean([r.rewards.sum() for r in records])),
+            successes=sum(bool(r.is_success) for r in records),
+            mean_return=float(np.mean([r.rewards.sum(dtype=np.float64) for r in records])),
             wrong_contact_rate=float(np.mean([r.wrong_contact.any() for r in records])),
             steps=sum(r.length for r in records),
         )
+
+    @property
+    def success_rate(self) -> float:
+        """Share of episodes successful at their last step."""
+        return self.successes / self.episodes if self.episodes else 0.0
+
+    def success_interval(self) -> tuple[float, float]:
+        """95 % Wilson interval of :attr:`success_rate`."""
+        return wilson_interval(self.successes, self.episodes)
 
     def as_dict(self) -> dict:
         """JSON-ready fields; ``eval_success_ci95`` is the 95 % Wilson interval of the success rate (at 50
@@ -57,7 +63,7 @@ class EvalResult:
         return {
             "eval_episodes": self.episodes,
             "eval_success": self.success_rate,
-            "eval_success_ci95": list(wilson_interval(self.successes, self.episodes)),
+            "eval_success_ci95": list(self.success_interval()),
             "eval_return": self.mean_return,
             "eval_wrong_contact": self.wrong_contact_rate,
         }
