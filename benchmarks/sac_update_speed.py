@@ -32,6 +32,7 @@ from lanro.env.core import LanroEnv
 from lanro.env.policies import RandomPolicy
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.networks import Instructions, encode_together, squashed_sample
+from lanro.train.policy_value import policy_value
 from lanro.train.replay import EpisodeReplay
 
 
@@ -123,11 +124,8 @@ def floor(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) ->
             y = r + 0.98 * (1 - d) * q_next
         pa, lp = squashed_sample(*actor.distribution_from(s, language))
         part0, part1 = critics[0].state_part(s, l0), critics[1].state_part(s, l1)
+        q_pi = policy_value(critics, [part0, part1], pa)
         loss_q = F.mse_loss(critics[0].q_from(part0, a), y) + F.mse_loss(critics[1].q_from(part1, a), y)
-        q_pi = torch.min(
-            critics[0].q_from(part0.detach(), pa, frozen=True),
-            critics[1].q_from(part1.detach(), pa, frozen=True),
-        )
         loss_pi = (alpha * lp - q_pi).mean()
         loss_alpha = -(log_alpha * (lp.detach() - 3.0)).mean()
         for optimiser in optimisers:

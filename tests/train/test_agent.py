@@ -7,6 +7,7 @@ import torch
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 from lanro.train.batch import Batch
 from lanro.train.networks import Actor, Critic, Instructions, LanguageEncoder, encode_together
+from lanro.train.policy_value import policy_value
 
 SIZES = Sizes(observation=10, action=3, vocabulary=9)
 
@@ -145,15 +146,38 @@ def test_hidden_layer_in_place_on_last_use_equals_the_copy():
     torch.testing.assert_close(critic.q_from(state_part, batch.action, last_use=True), kept)
 
 
-def test_the_policy_path_through_a_frozen_critic_trains_only_the_action():
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_policy_value_is_the_minimum_through_frozen_critics_with_autograd_s_gradient(count):
+    """Each row backpropagated through its minimising critic alone equals autograd through all of them."""
     torch.manual_seed(2)
-    critic = Critic(10, 3, 9)
-    batch = fixed_batch(16)
+    critics = [Critic(10, 3, 9) for _ in range(count)]
+    batch = fixed_batch(64)
+    tokens = Instructions(batch.instruction)
+    parts = [critic.state_part(batch.state, critic.language(tokens)).detach() for critic in critics]
+    kept = [part.clone() for part in parts]
+    upstream = torch.randn(64)  # a different weight per row checks that rows keep their own gradient
+
+    reference_action = batch.action.clone().requires_grad_(True)
+    for critic in critics:
+        critic.requires_grad_(False)
+    values = torch.stack([c.q_from(p.clone(), reference_action) for c, p in zip(critics, parts, strict=True)])
+    reference = values.min(dim=0).values
+    (reference * upstream).sum().backward()
+    for critic in critics:
+        critic.requires_grad_(True)
+
     action = batch.action.clone().requires_grad_(True)
-    state_part = critic.state_part(batch.state, critic.language(Instructions(batch.instruction)))
-    critic.q_from(state_part.detach(), action, frozen=True).sum().backward()
-    assert action.grad is not None and bool(action.grad.abs().sum() > 0)
-    assert all(parameter.grad is None for parameter in critic.parameters())
+    value = policy_value(critics, parts, action)
+    (value * upstream).sum().backward()
+
+    torch.testing.assert_close(value, reference)
+    torch.testing.assert_close(action.grad, reference_action.grad, rtol=1e-5, atol=1e-7)
+    assert bool(action.grad.abs().sum() > 0)
+    if count > 1:  # the minimum really switches between critics on this batch
+        assert len(set(values.argmin(dim=0).tolist())) > 1
+    assert all(p.grad is None for critic in critics for p in critic.parameters())
+    for part, before in zip(parts, kept, strict=True):
+        torch.testing.assert_close(part, before, rtol=0, atol=0)
 
 
 def test_one_backward_gives_each_network_its_own_loss_gradient():

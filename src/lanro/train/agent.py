@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from lanro.train.batch import Batch
 from lanro.train.networks import Actor, Critics, Instructions, encode_together, squashed_sample
 from lanro.train.normaliser import ObservationNormaliser
+from lanro.train.policy_value import policy_value
 
 
 @dataclass(frozen=True)
@@ -119,14 +120,20 @@ class LcsacAgent:
                 target = target.clamp(self.q_min, 0.0)
         mean, log_std = self.actor.distribution_from(state, language)
         action, log_prob = squashed_sample(mean, log_std, self.generator)
-        q_values, q_pi = [], []
-        for critic, critic_language in zip(self.critics.members, critic_languages, strict=True):
-            state_part = critic.state_part(state, critic_language)
-            q_pi.append(critic.q_from(state_part.detach(), action, frozen=True))
-            q_values.append(critic.q_from(state_part, batch.action, last_use=True))
-        q_data = torch.stack(q_values)
+        critics = list(self.critics.members)
+        state_parts = [
+            critic.state_part(state, critic_language)
+            for critic, critic_language in zip(critics, critic_languages, strict=True)
+        ]
+        q_pi = policy_value(critics, state_parts, action)  # before the data path reuses the state parts
+        q_data = torch.stack(
+            [
+                critic.q_from(state_part, batch.action, last_use=True)
+                for critic, state_part in zip(critics, state_parts, strict=True)
+            ]
+        )
         critic_loss = F.mse_loss(q_data, target.expand_as(q_data), reduction="none").mean(dim=1).sum()
-        actor_loss = (alpha * log_prob - torch.stack(q_pi).min(dim=0).values).mean()
+        actor_loss = (alpha * log_prob - q_pi).mean()
         bc_loss = torch.zeros(())
         if config.bc_weight > 0:
             bc_loss = F.mse_loss(torch.tanh(mean), batch.action)

@@ -212,8 +212,8 @@ class Critic(nn.Module):
     The 288 -> 256 layer is held as two blocks of its weight: ``head_state`` on [obs features, language]
     (160 columns, with the bias) and ``head_action`` on the action features (128 columns). Their sum is
     the layer on the concatenation, initialised as one 288-wide layer. The split lets the SAC update
-    compute the state block once and reuse it for the data action and for the policy's action
-    (:meth:`state_part`, :meth:`q_from`).
+    compute the state block once and reuse it for the data action (:meth:`q_from`) and for the policy's
+    action (``lanro.train.policy_value``).
     """
 
     def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):
@@ -237,23 +237,15 @@ class Critic(nn.Module):
         observations and this critic's language features."""
         return joint_linear(self.head_state, self.observation(obs), language)
 
-    def q_from(
-        self, state_part: torch.Tensor, action: torch.Tensor, frozen: bool = False, last_use: bool = False
-    ) -> torch.Tensor:
-        """(B,) Q values from :meth:`state_part` and actions. ``frozen``: the critic's own weights take no
-        gradient (it still flows to ``action``), as in the policy's loss. ``last_use``: ``state_part`` is
-        not needed afterwards, so the hidden layer is computed in its memory."""
-
-        def weight(tensor: torch.Tensor) -> torch.Tensor:
-            return tensor.detach() if frozen else tensor
-
-        features = torch.relu_(F.linear(action, weight(self.action.weight), weight(self.action.bias)))
-        action_block = weight(self.head_action.weight).t()
+    def q_from(self, state_part: torch.Tensor, action: torch.Tensor, last_use: bool = False) -> torch.Tensor:
+        """(B,) Q values from :meth:`state_part` and actions. ``last_use``: ``state_part`` is not needed
+        afterwards, so the hidden layer is computed in its memory."""
+        features = torch.relu_(F.linear(action, self.action.weight, self.action.bias))
         if last_use:
-            hidden = torch.relu_(state_part.addmm_(features, action_block))
+            hidden = torch.relu_(state_part.addmm_(features, self.head_action.weight.t()))
         else:
-            hidden = torch.relu_(torch.addmm(state_part, features, action_block))
-        return F.linear(hidden, weight(self.out.weight), weight(self.out.bias)).squeeze(1)
+            hidden = torch.relu_(torch.addmm(state_part, features, self.head_action.weight.t()))
+        return F.linear(hidden, self.out.weight, self.out.bias).squeeze(1)
 
 
 class Critics(nn.Module):

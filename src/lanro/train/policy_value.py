@@ -1,0 +1,87 @@
+"""The policy's value in the SAC actor loss: min over critics of Q_i(s, a), with every critic frozen.
+
+The minimum's gradient reaches, in each row, only the critic that attains it. Autograd would still run
+the backward pass through every critic on every row (with zeros on the rows another critic won), so
+:func:`policy_value` keeps each critic's activations for its own rows only and backpropagates each row
+through that critic alone: the same gradient (to the action only, as the critics are frozen) with half
+the policy path's backward work for twin critics.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from lanro.train.networks import Critic
+
+_PER_CRITIC = 6  # state part, action weight and bias, head action weight, output weight and bias
+_relu_backward = torch.ops.aten.threshold_backward  # the gradient autograd gives ReLU: zero where out <= 0
+
+
+class _PolicyValue(torch.autograd.Function):
+    """min_i Q_i(s, action) from each critic's state part; differentiable in ``action`` only."""
+
+    @staticmethod
+    def forward(ctx, action: torch.Tensor, *tensors: torch.Tensor) -> torch.Tensor:
+        groups = [tensors[i : i + _PER_CRITIC] for i in range(0, len(tensors), _PER_CRITIC)]
+        values, activations = [], []
+        for state_part, action_weight, action_bias, head_weight, out_weight, out_bias in groups:
+            features = torch.relu_(torch.addmm(action_bias, action, action_weight.t()))
+            hidden = torch.relu_(torch.addmm(state_part, features, head_weight.t()))
+            values.append(torch.addmm(out_bias, hidden, out_weight.t()).squeeze(1))
+            activations.append((features, hidden))
+        if len(groups) == 1:
+            ctx.rows = [None]
+            saved = list(activations[0])
+            value = values[0]
+        else:
+            value, winner = torch.stack(values).min(dim=0)
+            ctx.rows = [torch.nonzero(winner == i).squeeze(1) for i in range(len(groups))]
+            saved = [
+                tensor.index_select(0, rows)
+                for rows, pair in zip(ctx.rows, activations, strict=True)
+                for tensor in pair
+            ]
+        weights = [tensor for group in groups for tensor in (group[1], group[3], group[4])]
+        ctx.save_for_backward(*saved, *weights)
+        ctx.action_shape = action.shape
+        return value
+
+    @staticmethod
+    def backward(ctx, grad_value: torch.Tensor):
+        saved = ctx.saved_tensors
+        count = len(ctx.rows)
+        activations, weights = saved[: 2 * count], saved[2 * count :]
+        grad_action = grad_value.new_empty(ctx.action_shape)
+        for i, rows in enumerate(ctx.rows):
+            features, hidden = activations[2 * i], activations[2 * i + 1]
+            action_weight, head_weight, out_weight = weights[3 * i : 3 * i + 3]
+            grad = grad_value if rows is None else grad_value.index_select(0, rows)
+            grad_hidden = _relu_backward(grad[:, None] * out_weight, hidden, 0.0)
+            grad_features = _relu_backward(grad_hidden @ head_weight, features, 0.0)
+            grad_rows = grad_features @ action_weight
+            if rows is None:
+                grad_action = grad_rows
+            else:
+                grad_action.index_copy_(0, rows, grad_rows)
+        return (grad_action, *([None] * (_PER_CRITIC * count)))
+
+
+def policy_value(
+    critics: list[Critic], state_parts: list[torch.Tensor], action: torch.Tensor
+) -> torch.Tensor:
+    """(B,) min over ``critics`` of Q(s, ``action``) from their :meth:`Critic.state_part` of s.
+
+    The critics are frozen: the gradient flows to ``action`` only, each row through the critic that
+    attains its minimum (the first one on a tie, as ``torch.min``). The state parts are not modified.
+    """
+    tensors = []
+    for critic, state_part in zip(critics, state_parts, strict=True):
+        tensors += [
+            state_part.detach(),
+            critic.action.weight.detach(),
+            critic.action.bias.detach(),
+            critic.head_action.weight.detach(),
+            critic.out.weight.detach(),
+            critic.out.bias.detach(),
+        ]
+    return _PolicyValue.apply(action, *tensors)
