@@ -22,6 +22,7 @@ class _PolicyValue(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, action: torch.Tensor, *tensors: torch.Tensor) -> torch.Tensor:
+        """(B,) minimum over the critics; keeps each critic's activations on the rows it wins."""
         groups = [tensors[i : i + _PER_CRITIC] for i in range(0, len(tensors), _PER_CRITIC)]
         values, activations = [], []
         for state_part, action_weight, action_bias, head_weight, out_weight, out_bias in groups:
@@ -48,6 +49,7 @@ class _PolicyValue(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_value: torch.Tensor):
+        """The action's gradient, each row through its minimising critic; none for the rest."""
         saved = ctx.saved_tensors
         count = len(ctx.rows)
         activations, weights = saved[: 2 * count], saved[2 * count :]
