@@ -240,11 +240,22 @@ class Critic(nn.Module):
     def q_from(self, state_part: torch.Tensor, action: torch.Tensor, last_use: bool = False) -> torch.Tensor:
         """(B,) Q values from :meth:`state_part` and actions. ``last_use``: ``state_part`` is not needed
         afterwards, so the hidden layer is computed in its memory."""
+        return self.value_from(self.hidden_from(state_part, action, last_use)[1])
+
+    def hidden_from(
+        self, state_part: torch.Tensor, action: torch.Tensor, last_use: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Action features (B, 128) and hidden layer (B, 256), after their ReLUs, from :meth:`state_part`
+        and actions (``last_use`` as in :meth:`q_from`)."""
         features = torch.relu_(F.linear(action, self.action.weight, self.action.bias))
         if last_use:
             hidden = torch.relu_(state_part.addmm_(features, self.head_action.weight.t()))
         else:
             hidden = torch.relu_(torch.addmm(state_part, features, self.head_action.weight.t()))
+        return features, hidden
+
+    def value_from(self, hidden: torch.Tensor) -> torch.Tensor:
+        """(B,) Q values from the hidden layer."""
         return F.linear(hidden, self.out.weight, self.out.bias).squeeze(1)
 
 

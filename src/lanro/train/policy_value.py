@@ -13,7 +13,6 @@ import torch
 
 from lanro.train.networks import Critic
 
-_PER_CRITIC = 6  # state part, action weight and bias, head action weight, output weight and bias
 _relu_backward = torch.ops.aten.threshold_backward  # the gradient autograd gives ReLU: zero where out <= 0
 
 
@@ -21,28 +20,24 @@ class _PolicyValue(torch.autograd.Function):
     """min_i Q_i(s, action) from each critic's state part; differentiable in ``action`` only."""
 
     @staticmethod
-    def forward(ctx, action: torch.Tensor, *tensors: torch.Tensor) -> torch.Tensor:
+    def forward(ctx, action: torch.Tensor, critics: list[Critic], *state_parts: torch.Tensor) -> torch.Tensor:
         """(B,) minimum over the critics; keeps each critic's activations on the rows it wins."""
-        groups = [tensors[i : i + _PER_CRITIC] for i in range(0, len(tensors), _PER_CRITIC)]
-        values, activations = [], []
-        for state_part, action_weight, action_bias, head_weight, out_weight, out_bias in groups:
-            features = torch.relu_(torch.addmm(action_bias, action, action_weight.t()))
-            hidden = torch.relu_(torch.addmm(state_part, features, head_weight.t()))
-            values.append(torch.addmm(out_bias, hidden, out_weight.t()).squeeze(1))
-            activations.append((features, hidden))
-        if len(groups) == 1:
+        activations = [
+            critic.hidden_from(part, action) for critic, part in zip(critics, state_parts, strict=True)
+        ]
+        values = [critic.value_from(hidden) for critic, (_, hidden) in zip(critics, activations, strict=True)]
+        if len(critics) == 1:
             ctx.rows = [None]
-            saved = list(activations[0])
-            value = values[0]
+            value, saved = values[0], list(activations[0])
         else:
             value, winner = torch.stack(values).min(dim=0)
-            ctx.rows = [torch.nonzero(winner == i).squeeze(1) for i in range(len(groups))]
+            ctx.rows = [torch.nonzero(winner == i).squeeze(1) for i in range(len(critics))]
             saved = [
                 tensor.index_select(0, rows)
                 for rows, pair in zip(ctx.rows, activations, strict=True)
                 for tensor in pair
             ]
-        weights = [tensor for group in groups for tensor in (group[1], group[3], group[4])]
+        weights = [w.detach() for c in critics for w in (c.action.weight, c.head_action.weight, c.out.weight)]
         ctx.save_for_backward(*saved, *weights)
         ctx.action_shape = action.shape
         return value
@@ -65,7 +60,7 @@ class _PolicyValue(torch.autograd.Function):
                 grad_action = grad_rows
             else:
                 grad_action.index_copy_(0, rows, grad_rows)
-        return (grad_action, *([None] * (_PER_CRITIC * count)))
+        return (grad_action, None, *([None] * count))
 
 
 def policy_value(
@@ -76,14 +71,4 @@ def policy_value(
     The critics are frozen: the gradient flows to ``action`` only, each row through the critic that
     attains its minimum (the first one on a tie, as ``torch.min``). The state parts are not modified.
     """
-    tensors = []
-    for critic, state_part in zip(critics, state_parts, strict=True):
-        tensors += [
-            state_part.detach(),
-            critic.action.weight.detach(),
-            critic.action.bias.detach(),
-            critic.head_action.weight.detach(),
-            critic.out.weight.detach(),
-            critic.out.bias.detach(),
-        ]
-    return _PolicyValue.apply(action, *tensors)
+    return _PolicyValue.apply(action, list(critics), *[part.detach() for part in state_parts])
