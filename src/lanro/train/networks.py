@@ -12,9 +12,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from lanro.train.grouped_gru import grouped_gru
+from lanro.train.squashed_gaussian import squashed_sample
+
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
-HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
-LOG_2 = math.log(2.0)
 OBS_FEATURES, LANGUAGE_FEATURES, HIDDEN = 128, 32, 256
 
 
@@ -70,9 +71,14 @@ def padded(tokens: torch.Tensor) -> bool:
     return bool((tokens == 0).any())
 
 
+def last_words(tokens: torch.Tensor) -> torch.Tensor:
+    """(U,) position of each instruction's last word in (U, L) ``tokens`` (padding comes at the end)."""
+    return (tokens != 0).sum(dim=1).clamp_min(1) - 1
+
+
 def at_last_word(outputs: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
     """GRU outputs (..., U, L, H) at each instruction's last word (padding comes at the end): (..., U, H)."""
-    last = ((tokens != 0).sum(dim=1).clamp_min(1) - 1).view(-1, 1, 1)
+    last = last_words(tokens).view(-1, 1, 1)
     index = last.expand(*outputs.shape[:-3], -1, 1, outputs.shape[-1])
     return outputs.gather(-2, index).squeeze(-2)
 
@@ -121,32 +127,20 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
     if any(e.one_hot != first.one_hot or e.vocabulary_size != first.vocabulary_size for e in encoders):
         raise ValueError("encode_together needs encoders of one kind and vocabulary")
     tokens = instructions.unique
-    if first.one_hot:
-        words = F.one_hot(tokens, first.vocabulary_size).float().expand(len(encoders), -1, -1, -1)
+    if first.one_hot:  # a one-hot word selects its column of the input weights
+        table = torch.eye(first.vocabulary_size).expand(len(encoders), -1, -1)
     else:
-        words = torch.stack([F.embedding(tokens, e.embedding.weight, padding_idx=0) for e in encoders])
+        table = torch.stack([e.embedding.weight for e in encoders])
     grus = [e.gru for e in encoders]
-    w_ih = torch.stack([g.weight_ih_l0 for g in grus])  # (G, 3H, E)
-    w_hh = torch.stack([g.weight_hh_l0 for g in grus])  # (G, 3H, H)
-    b_ih = torch.stack([g.bias_ih_l0 for g in grus])
-    b_hh = torch.stack([g.bias_hh_l0 for g in grus])
-    count, rows, length, _ = words.shape
-    size = w_hh.shape[2]
-    inputs = torch.baddbmm(b_ih[:, None], words.reshape(count, rows * length, -1), w_ih.transpose(1, 2))
-    # input gates of every step, split once: (G, U, 2H) reset-update and (G, U, H) candidate parts
-    input_gates, input_candidates = inputs.view(count, rows, length, 3 * size).split([2 * size, size], -1)
-    hidden = words.new_zeros(count, rows, size)
-    w_hh_t = w_hh.transpose(1, 2)
-    outputs = []
-    for gates, candidates in zip(input_gates.unbind(2), input_candidates.unbind(2), strict=True):
-        recurrent_gates, recurrent_candidate = torch.baddbmm(b_hh[:, None], hidden, w_hh_t).split(
-            [2 * size, size], -1
-        )
-        reset, update = torch.sigmoid(gates + recurrent_gates).chunk(2, -1)
-        candidate = torch.tanh(candidates + reset * recurrent_candidate)
-        hidden = candidate + update * (hidden - candidate)
-        outputs.append(hidden)
-    features = at_last_word(torch.stack(outputs, dim=2), tokens) if padded(tokens) else hidden
+    features = grouped_gru(
+        table,
+        torch.stack([g.weight_ih_l0 for g in grus]),
+        torch.stack([g.weight_hh_l0 for g in grus]),
+        torch.stack([g.bias_ih_l0 for g in grus]),
+        torch.stack([g.bias_hh_l0 for g in grus]),
+        tokens,
+        last_words(tokens) if padded(tokens) else None,
+    )
     return [
         LanguageFeatures(
             feature if any(p.requires_grad for p in encoder.parameters()) else feature.detach(),
@@ -189,20 +183,6 @@ class Actor(nn.Module):
     def deterministic(self, obs: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """tanh of the mean: the evaluation action."""
         return torch.tanh(self.distribution(obs, tokens)[0])
-
-
-def squashed_sample(
-    mean: torch.Tensor, log_std: torch.Tensor, generator: torch.Generator | None = None
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """tanh(mean + std * noise) and its log-probability (B,), reparameterised."""
-    std = log_std.exp()
-    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-    raw = mean + std * noise
-    action = torch.tanh(raw)
-    log_prob = (-0.5 * noise.pow(2) - log_std).sum(dim=1) - HALF_LOG_2PI * mean.shape[1]
-    # log |d tanh(u)/du| = 2 (log 2 - u - softplus(-2u)), numerically stable
-    log_prob = log_prob - (2 * (LOG_2 - raw - F.softplus(-2 * raw))).sum(dim=1)
-    return action, log_prob
 
 
 class Critic(nn.Module):
