@@ -119,9 +119,10 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
     """Features of ``instructions`` from each encoder, computed as one grouped GRU.
 
     The encoders' weights are stacked so that every GRU step is one batched matrix product for all of
-    them: the same function as calling each encoder (PyTorch's GRU equations, gate order r, z, n), with
-    a fraction of the operations. Gradients reach each encoder's own parameters through the stacking;
-    features of encoders that take no gradient (target critics) come out detached.
+    them, with a hand-written backward pass (:func:`lanro.train.grouped_gru.grouped_gru`): the same
+    function as calling each encoder (PyTorch's GRU equations, gate order r, z, n), with a fraction of
+    the operations. Gradients reach each encoder's own parameters through the stacking; features of
+    encoders that take no gradient (target critics) come out detached.
     """
     first = encoders[0]
     if any(e.one_hot != first.one_hot or e.vocabulary_size != first.vocabulary_size for e in encoders):
