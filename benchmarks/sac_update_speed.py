@@ -1,18 +1,19 @@
 """LCSAC update throughput against Stable-Baselines3 SAC and against a minimal PyTorch floor.
 
-    .venv/bin/python benchmarks/sac_update_speed.py [--updates 60] [--repeats 5] [--batch 1024]
+    .venv/bin/python benchmarks/sac_update_speed.py [--updates 10] [--repeats 100] [--batch 1024]
 
 Needs stable-baselines3 (``pip install -e '.[bench]'``). All three learn from the same 10,000 real
-transitions (random-policy Default episodes), batch 1024, one torch thread, alternating, best of
-``--repeats``:
+transitions (random-policy Default episodes), batch 1024, one torch thread, in ``--repeats`` rounds
+that alternate the three, ``--updates`` updates each (about 5 minutes with the defaults):
   - ours: ``LcsacAgent.update(EpisodeReplay.sample(...))``, sampling and statistics included;
   - floor: the same (simultaneous) SAC maths on our networks written as a bare loop on one fixed,
     pre-normalised batch (no sampling, no normaliser, no statistics);
   - SB3: ``SAC("MlpPolicy")`` with net_arch [256, 256] (two critics, auto entropy) on the flattened
     observation (state + instruction tokens), ``model.train(gradient_steps, batch_size)``.
-It prints the best of the rounds and the median of the per-round ratios ours / SB3 with a bootstrap
-interval: rounds alternate the three, so a round's ratio compares runs seconds apart (more, shorter
-rounds, e.g. ``--updates 20 --repeats 20``, pair them more closely on a noisy machine).
+It prints the median of the per-round ratios (ours / SB3, ours / floor) with a bootstrap interval, and
+the best round of each against the best of the others: rounds alternate the three, so a round's ratio
+compares runs seconds apart (more, shorter rounds pair them more closely on a noisy machine and narrow
+the interval).
 Then the thread check: our update with 1 and 2 torch threads while another process keeps one core
 busy (what env workers do during online training).
 """
@@ -223,8 +224,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--updates", type=int, default=60)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--updates", type=int, default=10, help="updates per round and contender")
+    parser.add_argument("--repeats", type=int, default=100, help="rounds")
     parser.add_argument("--batch", type=int, default=1024)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -251,19 +252,26 @@ def main() -> None:
         results["sb3"].append(sb3(model, args.updates, args.batch))
     best = {k: max(v) for k, v in results.items()}
     # rounds alternate the three, so a per-round ratio compares runs seconds apart on a noisy machine
-    round_ratios = np.array(results["ours"]) / np.array(results["sb3"])
-    print(f"batch {args.batch}, 1 torch thread, best of {args.repeats} x {args.updates} updates")
-    print(f"  ours (sampling included) {best['ours']:6.1f} updates/s")
-    print(f"  floor (bare loop)        {best['floor']:6.1f} updates/s")
-    print(f"  Stable-Baselines3 SAC    {best['sb3']:6.1f} updates/s")
-    print(f"  ours / SB3   = {best['ours'] / best['sb3']:.2f} (target >= 1.5)")
-    print(f"  ours / floor = {best['ours'] / best['floor']:.2f} (target >= 0.9)")
-    low, high = median_interval(round_ratios)
+    versus_sb3 = np.array(results["ours"]) / np.array(results["sb3"])
+    versus_floor = np.array(results["ours"]) / np.array(results["floor"])
+    print(f"batch {args.batch}, 1 torch thread, {args.repeats} rounds of {args.updates} updates each")
+    print("  best round (updates/s):")
+    print(f"    ours (sampling included) {best['ours']:6.1f}")
+    print(f"    floor (bare loop)        {best['floor']:6.1f}")
+    print(f"    Stable-Baselines3 SAC    {best['sb3']:6.1f}")
     print(
-        f"  ours / SB3, median of the {args.repeats} rounds = {np.median(round_ratios):.2f}"
-        f" (95 % bootstrap interval {low:.2f}-{high:.2f};"
-        f" rounds {round_ratios.min():.2f}-{round_ratios.max():.2f})"
+        "  ratios: median of the rounds (95 % bootstrap interval; range), and best round against best round"
     )
+    for name, ratios, target, peer in (
+        ("ours / SB3  ", versus_sb3, 1.5, "sb3"),
+        ("ours / floor", versus_floor, 0.9, "floor"),
+    ):
+        low, high = median_interval(ratios)
+        print(
+            f"    {name} = {np.median(ratios):.2f} ({low:.2f}-{high:.2f};"
+            f" {ratios.min():.2f}-{ratios.max():.2f}), best-of {best['ours'] / best[peer]:.2f}"
+            f" (target >= {target})"
+        )
     one = with_busy_core(ours, agent, replay, args.updates, args.batch)
     torch.set_num_threads(2)
     two = with_busy_core(ours, agent, replay, max(3, args.updates // 10), args.batch)
