@@ -43,16 +43,15 @@ class _SquashedSample(torch.autograd.Function):
     def backward(ctx, grad_action: torch.Tensor | None, grad_log_prob: torch.Tensor | None):
         """Gradients in mean and log-std (none for the noise)."""
         action, shift = ctx.saved_tensors
-        grad_raw = torch.zeros_like(action)
-        if grad_action is not None:
+        if grad_action is None:
+            grad_raw = torch.zeros_like(action)
+        else:
             grad_raw = grad_action - grad_action * action * action
-        if grad_log_prob is not None:
-            grad_log_prob = grad_log_prob.unsqueeze(1)
-            grad_raw = grad_raw.addcmul_(grad_log_prob, action, value=2.0)
-        grad_log_std = grad_raw * shift
-        if grad_log_prob is not None:
-            grad_log_std = grad_log_std.sub_(grad_log_prob)
-        return grad_raw, grad_log_std, None
+        if grad_log_prob is None:
+            return grad_raw, grad_raw * shift, None
+        grad_log_prob = grad_log_prob.unsqueeze(1)
+        grad_raw.addcmul_(grad_log_prob, action, value=2.0)
+        return grad_raw, (grad_raw * shift).sub_(grad_log_prob), None
 
 
 def squashed_sample(
