@@ -1,6 +1,13 @@
-"""Atomic directory writes: build in a temporary sibling, then rename into place, so a reader (or a
-crash) never sees a half-written directory and an existing one is replaced only once the new one is
-complete."""
+"""Atomic directory writes and the rules for replacing what a user has.
+
+A directory is built in a hidden temporary sibling (``.NAME.writing-*``) and renamed into place, so a
+reader (or a crash) never sees a half-written directory, and an existing one is replaced only once the
+new one is complete. Only directories the toolkit itself wrote (of the expected kind) are ever
+replaced, and only when the user asked for it; an empty directory counts as nothing to lose.
+Leftovers of killed writers are cleaned by the next writer of the same target (under its lock, see
+:mod:`lanro.locking`): temporary directories are removed, and a directory caught half-way through a
+replacement is restored.
+"""
 
 from __future__ import annotations
 
@@ -10,16 +17,74 @@ import uuid
 from collections.abc import Callable
 from pathlib import Path
 
+WRITING, REPLACED = "writing", "replaced"
+
+# What marks a directory of each kind the toolkit writes (a file inside it).
+MARKERS = {
+    "dataset": "meta/lanro.json",
+    "run": "config.json",
+    "HIPSS model": "hipss.json",
+    "checkpoint": "progress.json",
+    "policy checkpoint": "agent.json",
+}
+
+
+class ReplaceRefused(Exception):
+    """``--overwrite`` would replace something the toolkit did not write."""
+
+
+def temporary_sibling(target: Path, kind: str = WRITING) -> Path:
+    """A fresh hidden name next to ``target`` (same filesystem, so renames are atomic)."""
+    return target.parent / f".{target.name}.{kind}-{uuid.uuid4().hex[:8]}"
+
+
+def check_replaceable(target: Path, kind: str, option: str = "--overwrite") -> None:
+    """Refuse (``ReplaceRefused``) to replace ``target`` unless it is absent, an empty directory, or a
+    directory of ``kind`` written by the toolkit."""
+    if not target.exists() and not target.is_symlink():
+        return
+    if target.is_symlink() or not target.is_dir():
+        raise ReplaceRefused(
+            f"{target} is a file, not a {kind} directory: {option} replaces only a {kind} the toolkit "
+            "wrote; remove it yourself or choose another path"
+        )
+    if not any(target.iterdir()):
+        return
+    if not (target / MARKERS[kind]).is_file():
+        raise ReplaceRefused(
+            f"{target} is not a {kind} (no {MARKERS[kind]}): {option} replaces only a {kind} the toolkit "
+            "wrote, never other files; remove it yourself or choose another path"
+        )
+
 
 def replace_directory(tmp: Path, target: Path) -> None:
     """Move the finished directory ``tmp`` to ``target``, replacing what is there."""
     if target.exists():
-        trash = target.parent / f".{target.name}.replaced-{uuid.uuid4().hex[:8]}"
+        trash = temporary_sibling(target, REPLACED)
         os.replace(target, trash)
-        os.replace(tmp, target)
-        shutil.rmtree(trash)
+        try:
+            os.replace(tmp, target)
+        except BaseException:
+            os.replace(trash, target)  # put the old one back
+            raise
+        shutil.rmtree(trash, ignore_errors=True)
     else:
         os.replace(tmp, target)
+
+
+def clean_leftovers(target: Path) -> list[Path]:
+    """Remove what killed writers of ``target`` left next to it; restore a directory a killed
+    replacement had moved aside. Call only while holding the target's lock. Returns what was removed."""
+    removed = []
+    if not target.parent.is_dir():
+        return removed
+    replaced = sorted(target.parent.glob(f".{target.name}.{REPLACED}-*"))
+    if replaced and not target.exists():
+        os.replace(replaced.pop(), target)  # the old directory, moved aside just before the crash
+    for path in (*target.parent.glob(f".{target.name}.{WRITING}-*"), *replaced):
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
 
 
 def write_directory(target: str | Path, write: Callable[[Path], None]) -> Path:
@@ -27,7 +92,7 @@ def write_directory(target: str | Path, write: Callable[[Path], None]) -> Path:
     on any error the temporary directory is removed and ``target`` is left as it was."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.parent / f".{target.name}.writing-{uuid.uuid4().hex[:8]}"
+    tmp = temporary_sibling(target)
     tmp.mkdir()
     try:
         write(tmp)

@@ -4,6 +4,7 @@ transitions; every directory is validated against the format first, errors namin
 from __future__ import annotations
 
 import json
+import re
 from functools import cached_property
 from pathlib import Path
 
@@ -11,17 +12,20 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from lanro.datasets import integrity
 from lanro.datasets import schema as s
 from lanro.datasets.columns import columns_record, decode_png
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
+from lanro.datasets.metadata import check_info, check_lanro_meta, check_stats
 from lanro.datasets.writer import facts_bytes
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 
 REQUIRED_FILES = (s.INFO_PATH, s.STATS_PATH, s.TASKS_PATH, s.LANRO_META_PATH, s.LANRO_EPISODES_PATH)
+DATA_FILE = re.compile(r"^data/chunk-\d{3}/file-\d{3}\.parquet$")
 
 
 def _read_json(path: Path) -> dict:
@@ -54,10 +58,14 @@ def column_to_numpy(column: pa.ChunkedArray, feature: dict) -> np.ndarray:
 
 
 class LanroDataset:
-    """A finalised dataset directory, opened read-only.
+    """A finalised dataset directory, opened read-only and verified.
 
-    ``LanroDataset(path)`` checks the files and schema (raising :class:`DatasetError` naming the file);
-    columns are loaded lazily, once, as numpy arrays.
+    ``LanroDataset(path)`` checks the files, the metadata (fields, types, agreement with the mode) and
+    the schema, raising :class:`DatasetError` naming the file. Datasets of format 3 carry the hash of
+    every file and a seal over ``meta/lanro.json``: the seal and the metadata files are checked on
+    opening, each data file before its frames are first used, so edited or damaged content is never
+    read. Format-2 datasets (no hashes) have their content fingerprint recomputed instead when their
+    frames are first loaded. Columns are loaded lazily, once, as numpy arrays.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -69,35 +77,49 @@ class LanroDataset:
                 raise DatasetError(
                     f"{self.path / relative} is missing: {self.path} is not a complete LANRO dataset"
                 )
+        meta_path = self.path / s.LANRO_META_PATH
+        self.meta = _read_json(meta_path)
+        lanro_version = self.meta.get("lanro_format_version") if isinstance(self.meta, dict) else None
+        if lanro_version not in s.READABLE_FORMAT_VERSIONS:
+            raise DatasetError(
+                f"{meta_path} has lanro_format_version {lanro_version!r}, this toolkit reads "
+                f"{', '.join(map(str, s.READABLE_FORMAT_VERSIONS))}: use the toolkit version that wrote it"
+            )
+        self.hashed = lanro_version >= s.HASHED_FORMAT_VERSION
+        self._verified: set[str] = set()
+        if self.hashed:
+            integrity.check_seal(self.meta, meta_path)
+            files = self.meta.get(integrity.FILES_KEY)
+            if not isinstance(files, dict):
+                raise DatasetError(f"{meta_path} lacks its file hashes: the dataset is damaged")
+            integrity.check_file_list(self.path, files)
+            for name, record in files.items():
+                if not name.startswith("data/"):
+                    integrity.check_file(self.path, name, record)
+                    self._verified.add(name)
+        check_lanro_meta(self.meta, meta_path)
         self.info = _read_json(self.path / s.INFO_PATH)
-        self.meta = _read_json(self.path / s.LANRO_META_PATH)
-        version = self.info.get("codebase_version")
-        if version != s.CODEBASE_VERSION:
-            raise DatasetError(
-                f"{self.path / s.INFO_PATH} has codebase_version {version!r}, this toolkit reads "
-                f"{s.CODEBASE_VERSION!r}: convert the dataset with LeRobot first"
-            )
-        lanro_version = self.meta.get("lanro_format_version")
-        if lanro_version != s.LANRO_FORMAT_VERSION:
-            raise DatasetError(
-                f"{self.path / s.LANRO_META_PATH} has lanro_format_version {lanro_version!r}, expected "
-                f"{s.LANRO_FORMAT_VERSION}: use the toolkit version that wrote it"
-            )
-        try:
-            self.features: dict[str, dict] = self.info["features"]
-            self.shapes = s.shapes_from_features(self.features)
-            self.num_frames = int(self.info["total_frames"])
-            self.num_episodes = int(self.info["total_episodes"])
-        except (KeyError, TypeError, IndexError) as error:
-            raise DatasetError(
-                f"{self.path / s.INFO_PATH} lacks a field LANRO datasets have: {error}"
-            ) from None
-        expected = s.data_schema(s.frame_features(self.shapes))
+        self.shapes = check_info(self.info, self.path / s.INFO_PATH)
+        self.features: dict[str, dict] = self.info["features"]
+        self.num_frames = int(self.info["total_frames"])
+        self.num_episodes = int(self.info["total_episodes"])
+        self.layout()  # the observation size must be the mode's
+        check_stats(_read_json(self.path / s.STATS_PATH), self.path / s.STATS_PATH, self.features)
+        self._check_data_files()
+        self._check_tasks()
+        self._check_facts()
+        self._check_lerobot_episodes()
+        self._column_cache: dict[str, np.ndarray] = {}
+
+    def _check_data_files(self) -> None:
+        expected = s.data_schema(self.features)
         self.data_files = sorted((self.path / "data").glob("*/*.parquet"))
         if not self.data_files:
             raise DatasetError(f"{self.path / 'data'} holds no parquet files: the dataset is incomplete")
         frames = 0
         for file in self.data_files:
+            if not DATA_FILE.match(file.relative_to(self.path).as_posix()):
+                raise DatasetError(f"{file} is not named as LeRobot names data files: the dataset is damaged")
             try:
                 metadata = pq.read_metadata(file)
                 file_schema = pq.read_schema(file)
@@ -111,24 +133,99 @@ class LanroDataset:
                     f"{file} has columns {names}, expected {expected.names}: "
                     "not a LANRO dataset of this version"
                 )
+            for field in expected:
+                found = file_schema.field(field.name).type
+                if found != field.type and not self._pandas_list(found, field.type):
+                    raise DatasetError(
+                        f"{file}: column {field.name} has type {found}, expected {field.type}: "
+                        "the dataset was rewritten with other types, re-create it"
+                    )
             frames += metadata.num_rows
         if frames != self.num_frames:
             raise DatasetError(
                 f"{self.path / 'data'} holds {frames} frames but {self.path / s.INFO_PATH} "
                 f"says {self.num_frames}: the dataset is damaged"
             )
-        self.tasks: list[str] = (
-            _read_parquet(self.path / s.TASKS_PATH).column("__index_level_0__").to_pylist()
+
+    @staticmethod
+    def _pandas_list(found: pa.DataType, expected: pa.DataType) -> bool:
+        """Variable-size lists of the right item type (LeRobot's own writer, via pandas)."""
+        return (
+            pa.types.is_fixed_size_list(expected)
+            and (pa.types.is_list(found) or pa.types.is_large_list(found))
+            and found.value_type == expected.value_type
         )
-        facts = _read_parquet(self.path / s.LANRO_EPISODES_PATH)
+
+    def _check_tasks(self) -> None:
+        table = _read_parquet(self.path / s.TASKS_PATH)
+        where = self.path / s.TASKS_PATH
+        if "__index_level_0__" not in table.column_names or "task_index" not in table.column_names:
+            raise DatasetError(f"{where} lacks the task strings or their indices: the dataset is damaged")
+        self.tasks: list[str] = table.column("__index_level_0__").to_pylist()
+        indices = table.column("task_index").to_pylist()
+        if (
+            indices != list(range(len(self.tasks)))
+            or len(self.tasks) != self.info["total_tasks"]
+            or not all(isinstance(task, str) for task in self.tasks)
+        ):
+            raise DatasetError(
+                f"{where} does not list the {self.info['total_tasks']} tasks of info.json in order: "
+                "the dataset is damaged"
+            )
+        language = self.language()
+        sentences = set(language.all_sentences())
+        foreign = [task for task in self.tasks if task not in sentences]
+        if foreign:
+            raise DatasetError(
+                f"{where}: {foreign[0]!r} is not an instruction of mode {self.content['mode']}: "
+                "the tasks file belongs to another dataset"
+            )
+
+    def _check_facts(self) -> None:
+        where = self.path / s.LANRO_EPISODES_PATH
+        facts = _read_parquet(where)
         if facts.num_rows != self.num_episodes or facts.column_names != list(s.EPISODE_COLUMNS):
             raise DatasetError(
-                f"{self.path / s.LANRO_EPISODES_PATH} does not describe the "
-                f"{self.num_episodes} episodes of info.json: the dataset is damaged"
+                f"{where} does not describe the {self.num_episodes} episodes of info.json: "
+                "the dataset is damaged"
             )
-        self.episodes = {name: facts.column(name).to_numpy() for name in s.EPISODE_COLUMNS}
+        self.episodes = {
+            name: facts.column(name).to_numpy(zero_copy_only=False) for name in s.EPISODE_COLUMNS
+        }
+        lengths = self.episodes["length"]
+        consistent = (
+            np.array_equal(self.episodes["episode_index"], np.arange(self.num_episodes))
+            and lengths.dtype.kind == "i"
+            and bool((lengths > 0).all())
+            and int(lengths.sum()) == self.num_frames
+            and set(self.episodes["method"].tolist()) <= set(s.METHODS)
+            and set(self.episodes["mode"].tolist()) <= {self.content["mode"]}
+        )
+        if not consistent:
+            raise DatasetError(
+                f"{where}: episode indices, lengths, modes or methods do not agree with info.json: "
+                "the dataset is damaged"
+            )
         self._facts_table = facts
-        self._column_cache: dict[str, np.ndarray] = {}
+
+    def _check_lerobot_episodes(self) -> None:
+        files = sorted((self.path / "meta" / "episodes").glob("*/*.parquet"))
+        where = self.path / "meta" / "episodes"
+        if not files:
+            raise DatasetError(
+                f"{where} holds no parquet files: LeRobot cannot load the dataset, re-create it"
+            )
+        tables = [_read_parquet(file, ["episode_index", "length", "dataset_from_index"]) for file in files]
+        table = pa.concat_tables(tables)
+        bounds = self.episode_bounds
+        if (
+            table.column("episode_index").to_pylist() != list(range(self.num_episodes))
+            or table.column("length").to_pylist() != self.episodes["length"].tolist()
+            or table.column("dataset_from_index").to_pylist() != bounds[:-1].tolist()
+        ):
+            raise DatasetError(
+                f"{where} does not agree with the episodes of the data: the dataset is damaged"
+            )
 
     # --- identity -----------------------------------------------------------------------------------
 
@@ -177,8 +274,34 @@ class LanroDataset:
 
     @cached_property
     def _table(self) -> pa.Table:
+        self.verify_files()
+        return self._read_table()
+
+    def _read_table(self) -> pa.Table:
         tables = [_read_parquet(file) for file in self.data_files]
         return pa.concat_tables(tables) if len(tables) > 1 else tables[0]
+
+    def verify_files(self) -> None:
+        """Check every data file against the hashes recorded when the dataset was written (format 3),
+        or recompute the content fingerprint (format 2); raise DatasetError on any difference. Runs
+        once per dataset object, before its frames are first used."""
+        if self.hashed:
+            files = self.meta[integrity.FILES_KEY]
+            for name in sorted(set(files) - self._verified):
+                integrity.check_file(self.path, name, files[name])
+                self._verified.add(name)
+            return
+        if "legacy" in self._verified:
+            return
+        self.__dict__["_table"] = self._read_table()  # recompute_fingerprint reads through _table
+        if self.recompute_fingerprint() != self.fingerprint:
+            del self.__dict__["_table"]
+            self._column_cache.clear()
+            raise DatasetError(
+                f"{self.path}: the content does not match its fingerprint {self.fingerprint}: the data "
+                "was modified or damaged, re-create the dataset"
+            )
+        self._verified.add("legacy")
 
     def column(self, name: str) -> np.ndarray:
         """A whole per-frame column as numpy ((N,) or (N, D)); images come back as PNG bytes."""

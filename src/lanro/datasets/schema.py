@@ -10,7 +10,9 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 CODEBASE_VERSION = "v3.0"
-LANRO_FORMAT_VERSION = 2  # 2: per-episode method and source_episode, relabel columns
+LANRO_FORMAT_VERSION = 3  # 2: per-episode method and source_episode, relabel columns; 3: file hashes, seal
+HASHED_FORMAT_VERSION = 3  # from this version meta/lanro.json records every file's hash and a seal
+READABLE_FORMAT_VERSIONS = (2, 3)
 FPS = 25
 ROBOT_TYPE = "panda"
 

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import json
 import shutil
-import uuid
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from lanro.atomic import replace_directory
+from lanro import locking
+from lanro.atomic import check_replaceable, clean_leftovers, replace_directory, temporary_sibling
+from lanro.datasets import integrity
 from lanro.datasets import schema as s
 from lanro.datasets.columns import record_columns
 from lanro.datasets.episode import EpisodeRecord
@@ -96,16 +98,17 @@ def write_json(path: Path, payload: dict) -> None:
 class DatasetWriter:
     """Streams episodes into a new dataset at ``out``.
 
-    Use as a context manager: on success :meth:`close` finalises (metadata, statistics, fingerprint)
-    and renames the temporary directory to ``out``; on an exception the temporary directory is removed
-    and ``out`` is left exactly as it was. ``metadata`` is the project extension (``meta/lanro.json``):
-    its ``content`` part enters the fingerprint, anything else (tool version, timings) does not.
+    Use as a context manager: on success :meth:`close` finalises (metadata, statistics, fingerprint,
+    file hashes) and renames the temporary directory to ``out``; on an exception the temporary directory
+    is removed and ``out`` is left exactly as it was. The writer holds ``out``'s lock from creation to
+    the end (a second writer of the same path fails at once) and first removes what killed writers of
+    ``out`` left behind. ``overwrite`` replaces only a dataset (or an empty directory), never other
+    files. ``metadata`` is the project extension (``meta/lanro.json``): its ``content`` part enters the
+    fingerprint, anything else (tool version, timings) does not.
     """
 
     def __init__(self, out: str | Path, shapes: s.Shapes, metadata: dict, overwrite: bool = False) -> None:
         self.out = Path(out)
-        if self.out.exists() and not overwrite:
-            raise DatasetError(f"{self.out} already exists: choose another --out or pass --overwrite")
         if "content" not in metadata:
             raise ValueError("metadata needs a 'content' section (what the dataset holds)")
         self.overwrite = overwrite
@@ -113,9 +116,16 @@ class DatasetWriter:
         self.features = s.frame_features(shapes)
         self.shapes = shapes
         self.schema = s.data_schema(self.features)
-        self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = self.out.parent / f".{self.out.name}.writing-{uuid.uuid4().hex[:8]}"
-        self.tmp.mkdir()
+        self._lock = ExitStack()
+        self._lock.enter_context(locking.exclusive(self.out, "a dataset"))
+        try:
+            self._check_target()
+            clean_leftovers(self.out)
+            self.tmp = temporary_sibling(self.out)
+            self.tmp.mkdir()
+        except BaseException:
+            self._lock.close()
+            raise
         self._tasks: dict[str, int] = {}
         self._stats = {name: RunningStats(image=f["dtype"] == "image") for name, f in self.features.items()}
         self._buffer: list[pa.Table] = []
@@ -257,11 +267,15 @@ class DatasetWriter:
         )
         write_json(self.tmp / s.INFO_PATH, self._info(n_episodes))
         fingerprint = dataset_fingerprint(self.metadata["content"], self._digests, facts_bytes(facts))
-        write_json(
-            self.tmp / s.LANRO_META_PATH,
-            {"lanro_format_version": s.LANRO_FORMAT_VERSION, "fingerprint": fingerprint, **self.metadata},
-        )
+        record = {
+            "lanro_format_version": s.LANRO_FORMAT_VERSION,
+            "fingerprint": fingerprint,
+            **self.metadata,
+            integrity.FILES_KEY: integrity.file_records(self.tmp),
+        }
+        write_json(self.tmp / s.LANRO_META_PATH, integrity.sealed(record))
         self._move_into_place()
+        self._lock.close()
         return self.out
 
     def _info(self, n_episodes: int) -> dict:
@@ -281,21 +295,31 @@ class DatasetWriter:
             "features": self.features,
         }
 
+    def _check_target(self) -> None:
+        if (self.out.exists() or self.out.is_symlink()) and not self.overwrite:
+            raise DatasetError(f"{self.out} already exists: choose another --out or pass --overwrite")
+        check_replaceable(self.out, "dataset")
+
     def _move_into_place(self) -> None:
-        if self.out.exists():
-            if not self.overwrite:
-                self.abort()
-                raise DatasetError(
-                    f"{self.out} appeared while writing: choose another --out or pass --overwrite"
-                )
+        try:
+            self._check_target()  # something may have appeared while writing
+        except BaseException:
+            self.abort()
+            raise
         replace_directory(self.tmp, self.out)
 
     def abort(self) -> None:
-        """Discard everything written so far."""
-        if self._writer is not None:
-            self._writer.close()
+        """Discard everything written so far (and release the lock)."""
+        try:
+            if self._writer is not None:
+                self._writer.close()
+                self._writer = None
+        except OSError:
+            pass  # the file is being discarded anyway
+        finally:
             self._writer = None
-        shutil.rmtree(self.tmp, ignore_errors=True)
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._lock.close()
 
     def __enter__(self) -> DatasetWriter:
         return self

@@ -1,0 +1,95 @@
+"""What binds a dataset's files to its record: the SHA-256 of every file, written into
+``meta/lanro.json`` when the dataset is finalised, and a seal over ``meta/lanro.json`` itself.
+
+Reading a dataset checks the seal and the metadata files at once, and each data file when its frames
+are first loaded (hashing is about 1-2 GB/s, a few percent of reading and decoding the same file), so
+every edited, swapped, truncated, added or deleted file is found before its content is used.
+This guards against damage and hand edits, not against a forger who recomputes the hashes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from lanro.datasets import schema as s
+from lanro.datasets.errors import DatasetError
+
+CHUNK = 1 << 22
+SEAL_KEY, FILES_KEY = "seal", "files"
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(CHUNK):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+COVERED = ("meta", "data")  # the folders a reader uses; anything else beside them is ignored
+
+
+def dataset_files(root: Path) -> list[str]:
+    """Every file under ``meta/`` and ``data/`` except ``meta/lanro.json``, as sorted relative paths."""
+    return sorted(
+        path.relative_to(root).as_posix()
+        for folder in COVERED
+        for path in (root / folder).rglob("*")
+        if (path.is_file() or path.is_symlink()) and path.relative_to(root).as_posix() != s.LANRO_META_PATH
+    )
+
+
+def file_records(root: Path) -> dict[str, dict]:
+    """``{relative path: {"sha256", "bytes"}}`` for every file of the dataset at ``root``."""
+    return {
+        name: {"sha256": file_sha256(root / name), "bytes": (root / name).stat().st_size}
+        for name in dataset_files(root)
+    }
+
+
+def seal_of(meta: dict) -> str:
+    """Hex SHA-256 of ``meta`` without its seal, in canonical JSON."""
+    body = {key: value for key, value in meta.items() if key != SEAL_KEY}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def sealed(meta: dict) -> dict:
+    """``meta`` with its seal added."""
+    return {**meta, SEAL_KEY: seal_of(meta)}
+
+
+def check_seal(meta: dict, where: Path) -> None:
+    """Raise DatasetError unless ``meta`` carries a seal that matches its content."""
+    if meta.get(SEAL_KEY) != seal_of(meta):
+        raise DatasetError(
+            f"{where} was edited or damaged after the dataset was written (its seal does not match): "
+            "re-create the dataset, or restore the original file"
+        )
+
+
+def check_file_list(root: Path, files: dict[str, dict]) -> None:
+    """Raise DatasetError if a recorded file is missing or the directory holds a file not recorded."""
+    present = set(dataset_files(root))
+    missing = sorted(set(files) - present)
+    if missing:
+        raise DatasetError(f"{root / missing[0]} is missing: the dataset is damaged, re-create it")
+    extra = sorted(present - set(files))
+    if extra:
+        raise DatasetError(
+            f"{root / extra[0]} is not part of the dataset as it was written: remove it, or re-create "
+            "the dataset"
+        )
+
+
+def check_file(root: Path, name: str, record: dict) -> None:
+    """Raise DatasetError unless the file ``name`` has its recorded size and SHA-256."""
+    path = root / name
+    size = path.stat().st_size
+    if size != record["bytes"] or file_sha256(path) != record["sha256"]:
+        raise DatasetError(
+            f"{path} differs from the file the dataset was written with (its hash does not match "
+            f"meta/lanro.json): the dataset was modified or damaged, re-create it"
+        )
