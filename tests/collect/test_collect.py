@@ -47,8 +47,11 @@ def test_refuses_to_overwrite_unless_told(tmp_path, capsys):
 
 
 def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
-    assert main(["--episodes", "0", "--out", str(tmp_path / "x")]) == 2
-    assert "at least one episode" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        main(["--episodes", "0", "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--episodes: 0 is too small: use an integer of at least 1" in err and len(err.splitlines()) == 1
     with pytest.raises(SystemExit):
         main(["--mode", "colour", "--out", str(tmp_path / "x")])
     assert not (tmp_path / "x").exists()
@@ -68,6 +71,7 @@ def test_resume_requires_the_same_arguments(tmp_path):
     out = tmp_path / "ds"
     work = partial_dir(out)
     (work / "shards").mkdir(parents=True)
+    (work / "shards" / "shard-000000000.npz").write_bytes(b"saved")
     (work / "collect.json").write_text(json.dumps({"config": CONFIG.to_dict(), "shard_size": 5}))
     changed = CollectConfig(**{**CONFIG.to_dict(), "episodes": 20})
     with pytest.raises(DatasetError, match="other arguments \\(episodes\\)"):

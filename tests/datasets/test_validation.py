@@ -127,7 +127,7 @@ def test_float64_columns_are_refused(copy):
 )
 def test_info_fields_are_checked(copy, change, message):
     edit_json(copy, "meta/info.json", change, seal=False)
-    with pytest.raises(DatasetError, match="seal|differs from the file"):
+    with pytest.raises(DatasetError, match=r"seal|differs from the file"):
         LanroDataset(copy)
     reseal(copy)
     with pytest.raises(DatasetError, match=message):

@@ -3,16 +3,32 @@
 from __future__ import annotations
 
 import argparse
-import sys
+from pathlib import Path
 
 from lanro.cluster import BACKENDS, ClusterError
-from lanro.collect.collector import collect
+from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
+from lanro.commands import (
+    LanroArgumentParser,
+    UserError,
+    given_options,
+    int_in,
+    non_negative_float,
+    positive_int,
+    probability,
+    refuse_options,
+    run_command,
+    seed_value,
+)
 from lanro.datasets.errors import DatasetError
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
+from lanro.env.reach import MAX_OBJECTS
 from lanro.progress import progress_bar
+
+PROG = "lanro-collect"
+NOISE_POLICIES = ("noisy-expert", "mixed")  # the policies --noise, --epsilon, --wrong-object-prob shape
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -28,24 +44,31 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    parser = argparse.ArgumentParser(
-        prog="lanro-collect",
+    parser = LanroArgumentParser(
+        prog=PROG,
         description="Collect LANRO rollouts into a LeRobot v3.0 dataset (loadable by LeRobotDataset).",
         epilog="example: lanro-collect --mode colorshape --episodes 2000 --policy noisy-expert "
         "--hindsight --seed 0 --out data/cs-noisy",
     )
     parser.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
-    parser.add_argument("--episodes", type=int, default=100, help="number of episodes (default 100)")
+    parser.add_argument("--episodes", type=positive_int, default=100, help="number of episodes (default 100)")
     parser.add_argument(
         "--policy",
         choices=[*POLICY_NAMES, CHECKPOINT_POLICY],
         default="noisy-expert",
         help="scripted policy, or 'checkpoint' for a trained one (--checkpoint)",
     )
-    parser.add_argument("--noise", type=float, default=0.1, help="Gaussian action noise std (noisy-expert)")
-    parser.add_argument("--epsilon", type=float, default=0.05, help="random-action probability per step")
     parser.add_argument(
-        "--wrong-object-prob", type=float, default=0.25, help="noisy-expert: episodes aimed at a wrong object"
+        "--noise", type=non_negative_float, default=0.1, help="Gaussian action noise std (noisy-expert)"
+    )
+    parser.add_argument(
+        "--epsilon", type=probability, default=0.05, help="random-action probability per step (noisy-expert)"
+    )
+    parser.add_argument(
+        "--wrong-object-prob",
+        type=probability,
+        default=0.25,
+        help="noisy-expert: episodes aimed at a wrong object",
     )
     parser.add_argument(
         "--hindsight",
@@ -54,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--hindsight-prob",
-        type=float,
+        type=probability,
         default=None,
         help="fraction of episodes able to give the signal (implies --hindsight; the paper used 0.25)",
     )
@@ -62,13 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--checkpoint",
         help="with --policy checkpoint: a lanro-train run (its latest checkpoint) to collect with",
     )
-    parser.add_argument("--num-objects", type=int, default=2, help="objects per episode (default 2)")
     parser.add_argument(
-        "--seed", type=int, default=0, help="base seed; episode i gets a seed derived from it"
+        "--num-objects", type=int_in(1, MAX_OBJECTS), default=2, help="objects per episode (default 2)"
+    )
+    parser.add_argument(
+        "--seed", type=seed_value, default=0, help="base seed; episode i gets a seed derived from it"
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=positive_int,
         default=None,
         help="workers, each with its own env (default: 1 local; one per cluster CPU with Ray)",
     )
@@ -108,36 +133,64 @@ def checkpoint_fingerprint(path: str) -> str:
     return load_agent(resolve_checkpoint(path))[1]["fingerprint"]
 
 
+def check_options(args: argparse.Namespace, given: set[str]) -> None:
+    """Refuse options that do not apply to the chosen policy, backend or camera."""
+    if args.policy not in NOISE_POLICIES:
+        refuse_options(
+            given,
+            ("noise", "epsilon", "wrong_object_prob"),
+            f"to --policy {args.policy} (only noisy-expert, mixed)",
+        )
+    if args.policy != CHECKPOINT_POLICY:
+        refuse_options(given, ("checkpoint",), "without --policy checkpoint")
+    if args.backend != "ray":
+        refuse_options(given, ("address",), "without --backend ray: --address needs --backend ray")
+    if args.camera is None:
+        refuse_options(given, ("camera_size",), "without --camera")
+    if args.resume and args.overwrite:
+        raise UserError("--resume and --overwrite exclude each other: resume keeps the saved shards", 2)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-collect``."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    given = given_options(parser, argv)
+
+    return run_command(
+        PROG, lambda: _main(args, given), (DatasetError, ClusterError), lambda: what_is_kept(args.out)
+    )
+
+
+def what_is_kept(out: str) -> str:
+    """After a stop: whether saved shards can be resumed."""
+    work = partial_dir(Path(out))
+    if any((work / "shards").glob("*.npz")):
+        return f"the shards saved so far are kept: rerun the same command with --resume to finish {out}"
+    return f"nothing was written to {out}: rerun the command"
+
+
+def _main(args: argparse.Namespace, given: set[str]) -> int:
+    check_options(args, given)
     hindsight_prob = (
         args.hindsight_prob if args.hindsight_prob is not None else (1.0 if args.hindsight else 0.0)
     )
-    try:
-        config = CollectConfig(
-            mode=args.mode,
-            episodes=args.episodes,
-            policy=args.policy,
-            seed=args.seed,
-            noise_std=args.noise,
-            epsilon=args.epsilon,
-            wrong_object_prob=args.wrong_object_prob,
-            hindsight_prob=hindsight_prob,
-            num_objects=args.num_objects,
-            camera=args.camera,
-            camera_height=args.camera_size[0],
-            camera_width=args.camera_size[1],
-            checkpoint=args.checkpoint,
-            checkpoint_fingerprint=checkpoint_fingerprint(args.checkpoint) if args.checkpoint else None,
-        )
-        if args.workers is not None and args.workers < 1:
-            raise ValueError(f"--workers {args.workers}: use at least 1")
-        if args.address and args.backend != "ray":
-            raise ValueError("--address needs --backend ray")
-    except ValueError as error:
-        print(f"lanro-collect: error: {error}", file=sys.stderr)
-        return 2
+    config = CollectConfig(
+        mode=args.mode,
+        episodes=args.episodes,
+        policy=args.policy,
+        seed=args.seed,
+        noise_std=args.noise,
+        epsilon=args.epsilon,
+        wrong_object_prob=args.wrong_object_prob,
+        hindsight_prob=hindsight_prob,
+        num_objects=args.num_objects,
+        camera=args.camera,
+        camera_height=args.camera_size[0],
+        camera_width=args.camera_size[1],
+        checkpoint=args.checkpoint,
+        checkpoint_fingerprint=checkpoint_fingerprint(args.checkpoint) if args.checkpoint else None,
+    )
     counts = {"episodes": 0, "successes": 0}
     bar = progress_bar(config.episodes, "ep", f"collect {config.mode}")
 
@@ -158,26 +211,12 @@ def main(argv: list[str] | None = None) -> int:
             backend=args.backend,
             address=args.address,
         )
-    except (DatasetError, ClusterError) as error:
-        bar.close()
-        print(f"lanro-collect: error: {error}", file=sys.stderr)
-        return 1
     except RuntimeError as error:
+        if isinstance(error, ClusterError):
+            raise
+        raise UserError(f"{error}; {what_is_kept(args.out)}") from None
+    finally:
         bar.close()
-        print(
-            f"lanro-collect: error: {error}; the shards saved so far are kept: "
-            f"rerun the same command with --resume to finish {args.out}",
-            file=sys.stderr,
-        )
-        return 1
-    except KeyboardInterrupt:
-        bar.close()
-        print(
-            f"lanro-collect: interrupted; rerun the same command with --resume to finish {args.out}",
-            file=sys.stderr,
-        )
-        return 130
-    bar.close()
     print(summary.report(len(Language(Mode.parse(config.mode)).all_sentences())))
     return 0
 

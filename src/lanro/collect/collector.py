@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from lanro import __version__
+from lanro import __version__, locking
+from lanro.atomic import check_replaceable
 from lanro.cluster import check_backend
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig, episode_seed
 from lanro.collect.rollout import rollout
-from lanro.collect.shards import load_shard, save_shard, shard_path
+from lanro.collect.shards import load_shard, save_shard, shard_is_intact, shard_path
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import Shapes
@@ -46,6 +47,7 @@ class Summary:
     instructions: set[str] = field(default_factory=set)
     seconds: float = 0.0
     resumed_shards: int = 0
+    damaged_shards: int = 0
 
     def add(self, record: EpisodeRecord) -> None:
         """Count one written episode."""
@@ -62,6 +64,8 @@ class Summary:
         resumed = (
             f" ({self.resumed_shards} shards kept from the interrupted run)" if self.resumed_shards else ""
         )
+        if self.damaged_shards:
+            resumed += f" ({self.damaged_shards} damaged shards rolled out again)"
         return (
             f"Collected {self.episodes} episodes ({self.frames} frames) in {self.seconds:.1f} s{resumed}: "
             f"success rate {rate:.1%}, expert signal in {signal_rate:.1%} of episodes, "
@@ -123,6 +127,16 @@ class EpisodeSource:
     def close(self) -> None:
         """Free the env."""
         self.env.close()
+
+
+def check_shard(records: list[EpisodeRecord], config: CollectConfig, first: int, count: int) -> None:
+    """Raise DatasetError unless a shard holds episodes ``first .. first + count - 1`` of ``config``."""
+    seeds = [record.seed for record in records]
+    if seeds != [episode_seed(config.seed, index) for index in range(first, first + count)]:
+        raise DatasetError(
+            f"the saved shard of episodes {first}-{first + count - 1} holds other episodes: "
+            "pass --overwrite to start the collection over"
+        )
 
 
 def run_shard(source: EpisodeSource, directory: Path, first: int, count: int, progress: Progress) -> None:
@@ -234,14 +248,38 @@ def content_metadata(config: CollectConfig) -> dict:
     }
 
 
+def _saved_state(state_file: Path) -> dict:
+    """The interrupted collection's recorded arguments and shard size."""
+    try:
+        state = json.loads(state_file.read_text(encoding="utf-8"))
+        if not isinstance(state, dict) or not isinstance(state.get("config"), dict):
+            raise ValueError("not an object with a config")
+        if not isinstance(state.get("shard_size"), int) or state["shard_size"] < 1:
+            raise ValueError("no valid shard size")
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise DatasetError(
+            f"{state_file} is damaged ({error}): pass --overwrite instead of --resume to start the "
+            "collection over"
+        ) from None
+    return state
+
+
 def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> tuple[Path, int]:
-    """Check ``out`` and the interrupted-run directory; return (shard directory, shard size)."""
+    """Check ``out`` and the interrupted-run directory; return (shard directory, shard size).
+
+    Call while holding the lock of the shard directory. An interrupted run that saved no shard yet is
+    nothing to keep: it is started over without asking.
+    """
     work = partial_dir(out)
-    if out.exists() and not overwrite:
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite exclude each other: resume keeps the saved shards")
+    if (out.exists() or out.is_symlink()) and not overwrite:
         raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite to replace it")
+    check_replaceable(out, "dataset")
     state_file = work / STATE_FILE
-    if work.exists() and resume and state_file.is_file():
-        state = json.loads(state_file.read_text())
+    saved = work.is_dir() and any((work / "shards").glob("*.npz"))
+    if saved and resume:
+        state = _saved_state(state_file)
         if state["config"] != config.to_dict():
             changed = sorted(k for k, v in config.to_dict().items() if state["config"].get(k) != v)
             raise DatasetError(
@@ -249,14 +287,17 @@ def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> 
                 f"rerun with the same arguments to resume, or pass --overwrite to start over"
             )
         return work, int(state["shard_size"])
-    if work.exists() and not (resume or overwrite):
+    if saved and not overwrite:
         raise DatasetError(
             f"an interrupted collection for {out} exists ({work}): "
             "pass --resume to finish it or --overwrite to start over"
         )
-    if resume and not work.exists():
+    if resume and not saved:
         raise DatasetError(f"nothing to resume for {out}: no interrupted collection at {work}")
-    shutil.rmtree(work, ignore_errors=True)
+    if work.exists() or work.is_symlink():
+        if work.is_symlink() or not work.is_dir():
+            raise DatasetError(f"{work} is not a collection's shard directory: remove it and rerun")
+        shutil.rmtree(work)
     (work / "shards").mkdir(parents=True)
     shard_size = default_shard_size(config.episodes)
     state_file.write_text(json.dumps({"config": config.to_dict(), "shard_size": shard_size}, indent=2))
@@ -283,12 +324,15 @@ def collect(
         workers = 1
     if workers is not None and workers < 1:
         raise ValueError(f"workers={workers}: use at least one worker")
-    if backend == "ray":  # reach the cluster before anything is written
-        from lanro.cluster import ray_session
+    out = Path(out)
+    EpisodeSource(config).close()  # the env and policy can be built: a bad checkpoint fails here
+    with locking.exclusive(partial_dir(out), f"the collection {out}"):
+        if backend == "ray":  # reach the cluster before anything is written
+            from lanro.cluster import ray_session
 
-        with ray_session(address, num_cpus=workers):
-            return _collect(config, Path(out), workers, resume, overwrite, progress, backend, address)
-    return _collect(config, Path(out), workers, resume, overwrite, progress, backend, address)
+            with ray_session(address, num_cpus=workers):
+                return _collect(config, out, workers, resume, overwrite, progress, backend, address)
+        return _collect(config, out, workers, resume, overwrite, progress, backend, address)
 
 
 def _collect(
@@ -303,12 +347,39 @@ def _collect(
 ) -> Summary:
     start = time.perf_counter()
     work, shard_size = prepare(out, config, resume, overwrite)
+    try:
+        return _collect_into(
+            config, out, work, shard_size, workers, overwrite, progress, backend, address, start
+        )
+    except BaseException:
+        if not any((work / "shards").glob("*.npz")):  # nothing worth resuming: leave nothing behind
+            shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _collect_into(
+    config: CollectConfig,
+    out: Path,
+    work: Path,
+    shard_size: int,
+    workers: int | None,
+    overwrite: bool,
+    progress: Progress | None,
+    backend: str,
+    address: str | None,
+    start: float,
+) -> Summary:
     shards = work / "shards"
-    for stale in out.parent.glob(f".{out.name}.writing-*"):  # a finalisation killed half-way
-        shutil.rmtree(stale, ignore_errors=True)
     plan = shard_plan(config.episodes, shard_size)
-    todo = [(first, count) for first, count in plan if not shard_path(shards, first).exists()]
-    summary = Summary(path=out, fingerprint="", resumed_shards=len(plan) - len(todo))
+    damaged = [
+        f for f, _ in plan if shard_path(shards, f).exists() and not shard_is_intact(shard_path(shards, f))
+    ]
+    for first in damaged:  # damaged or edited since it was saved: roll it out again
+        shard_path(shards, first).unlink()
+    todo = [(first, count) for first, count in plan if not shard_is_intact(shard_path(shards, first))]
+    summary = Summary(
+        path=out, fingerprint="", resumed_shards=len(plan) - len(todo), damaged_shards=len(damaged)
+    )
     shapes = Shapes(
         state=ObservationLayout(Mode.parse(config.mode), config.num_objects).size,
         action=ACTION_SIZE,
@@ -324,7 +395,7 @@ def _collect(
         },
     }
     with DatasetWriter(out, shapes, metadata, overwrite=overwrite) as writer:
-        ready = {first for first, _ in plan if shard_path(shards, first).exists()}
+        ready = {first for first, _ in plan if shard_is_intact(shard_path(shards, first))}
         written = 0
 
         def write_ready(first: int | None = None) -> None:
@@ -333,7 +404,10 @@ def _collect(
             if first is not None:
                 ready.add(first)
             while written < len(plan) and plan[written][0] in ready:
-                for record in load_shard(shard_path(shards, plan[written][0])):
+                shard_first, count = plan[written]
+                records = load_shard(shard_path(shards, shard_first))
+                check_shard(records, config, shard_first, count)
+                for record in records:
                     writer.add(record)
                     summary.add(record)
                 written += 1

@@ -1,14 +1,18 @@
-"""Shards: blocks of consecutive episodes, each saved atomically, so an interrupted collection resumes
-without duplicating or losing episodes."""
+"""Shards: blocks of consecutive episodes, each saved atomically with the SHA-256 of its file beside it
+(``shard-N.npz.sha256``), so an interrupted collection resumes without duplicating or losing episodes,
+and a shard that was damaged or edited in between is found and rolled out again instead of being
+written into the dataset."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
+from lanro.datasets.errors import DatasetError
 
 ARRAY_FIELDS = (
     "states",
@@ -43,15 +47,57 @@ def save_shard(path: Path, records: list[EpisodeRecord]) -> None:
     for camera in cameras:
         payload[f"image:{camera}"] = np.concatenate([r.images[camera] for r in records])
     tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")  # not *.npz: never mistaken for a shard
-    with open(tmp, "wb") as handle:
-        np.savez(handle, **payload)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    checksum = checksum_path(path)
+    checksum_tmp = checksum.with_name(f"{checksum.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as handle:
+            np.savez(handle, **payload)
+            handle.flush()
+            os.fsync(handle.fileno())
+        checksum_tmp.write_text(_sha256(tmp) + "\n")
+        checksum.unlink(missing_ok=True)  # the old checksum never vouches for the new file
+        os.replace(tmp, path)
+        os.replace(checksum_tmp, checksum)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        checksum_tmp.unlink(missing_ok=True)
+        raise
+
+
+def checksum_path(path: Path) -> Path:
+    """Where the SHA-256 of shard ``path`` is kept."""
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 22):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def shard_is_intact(path: Path) -> bool:
+    """Whether the shard exists, was saved completely and still has the bytes it was saved with."""
+    checksum = checksum_path(path)
+    if not path.is_file() or not checksum.is_file():
+        return False
+    try:
+        return checksum.read_text().strip() == _sha256(path)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+class ShardDamaged(DatasetError):
+    """A saved shard no longer matches its checksum."""
 
 
 def load_shard(path: Path) -> list[EpisodeRecord]:
-    """Read a shard back as episode records."""
+    """Read a shard back as episode records (``ShardDamaged`` if its bytes changed since saving)."""
+    if not shard_is_intact(path):
+        raise ShardDamaged(
+            f"{path} was damaged or modified after it was saved: rerun with --resume to roll it out again"
+        )
     with np.load(path, allow_pickle=False) as data:
         bounds = np.concatenate([[0], np.cumsum(data["lengths"])])
         arrays = {name: data[name] for name in ARRAY_FIELDS}
