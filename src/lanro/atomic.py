@@ -57,6 +57,18 @@ def check_replaceable(target: Path, kind: str, option: str = "--overwrite") -> N
         )
 
 
+def check_separate(output: Path, inputs: list[Path], option: str = "--out") -> None:
+    """Refuse (``ReplaceRefused``) an output that is, holds or lies inside one of the inputs."""
+    out = output.resolve()
+    for source in inputs:
+        source = source.resolve()
+        if out == source or source in out.parents or out in source.parents:
+            raise ReplaceRefused(
+                f"{option} {output} {'is' if out == source else 'overlaps'} the input {source}: "
+                "outputs are always new directories, choose another path"
+            )
+
+
 def replace_directory(tmp: Path, target: Path) -> None:
     """Move the finished directory ``tmp`` to ``target``, replacing what is there."""
     if target.exists():

@@ -16,6 +16,7 @@ from lanro.relabel.hipss.metrics import instruction_metrics
 from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
 from lanro.relabel.hipss.sequences import SequenceBatcher, contact_sequences, success_sequences
 from lanro.relabel.hipss.training import HipssTrainConfig, predict, train_hipss
+from tests.cli import exit_code
 
 QUICK = HipssTrainConfig(epochs=100, patience=100, learning_rate=1e-3, seed=0)
 
@@ -161,7 +162,7 @@ def test_checkpoint_errors(trained, tmp_path, mixed_colorshape):
 
 
 def hipss(*args):
-    return main(["--with", "hipss", *map(str, args)])
+    return exit_code(main, ["--with", "hipss", *args])
 
 
 def test_cli_trains_relabels_and_reuses_the_model(noisy_default, tmp_path, capsys):
@@ -208,9 +209,9 @@ def test_cli_trains_relabels_and_reuses_the_model(noisy_default, tmp_path, capsy
 def test_cli_gate_and_force(noisy_default, tmp_path, capsys):
     model_dir = tmp_path / "m"
     args = ["--in", noisy_default, "--epochs", 2, "--save-model", model_dir]
-    assert hipss(*args, "--out", tmp_path / "gated", "--gate", 1.01) == 3
+    assert hipss(*args, "--out", tmp_path / "gated", "--gate", 1.0) == 3
     error = capsys.readouterr().err
-    assert "below the gate 1.01" in error and "--force" in error
+    assert "below the gate 1.0" in error and "--force" in error
     assert not (tmp_path / "gated").exists() and model_dir.is_dir()
     assert (
         hipss(
@@ -221,7 +222,7 @@ def test_cli_gate_and_force(noisy_default, tmp_path, capsys):
             "--out",
             tmp_path / "forced",
             "--gate",
-            1.01,
+            1.0,
             "--force",
         )
         == 0

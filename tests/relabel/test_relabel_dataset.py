@@ -9,10 +9,11 @@ from lanro.datasets import schema as s
 from lanro.datasets.lerobot_compat import import_lerobot_dataset, load_lerobot
 from lanro.datasets.reader import LanroDataset
 from lanro.relabel.cli import main
+from tests.cli import exit_code
 
 
 def relabel(*args):
-    return main(["--with", "heir", *map(str, args)])
+    return exit_code(main, ["--with", "heir", *args])
 
 
 @pytest.fixture(scope="module")
@@ -129,9 +130,10 @@ def test_lerobot_loads_the_relabelled_tasks(hf_offline, mixed_colorshape, heir_d
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--k", "0"], "--k must be at least 1"),
-        (["--hindsight-prob", "2"], "--hindsight-prob 2.0"),
-        (["--model", "runs/x"], "--model and --save-model apply to --with hipss"),
+        (["--k", "0"], "--k: 0 is too small: use an integer of at least 1"),
+        (["--hindsight-prob", "2"], "--hindsight-prob: 2 is out of range: use a number in [0, 1]"),
+        (["--model", "runs/x"], "--model does not apply to --with heir"),
+        (["--reward-other", "nan"], "--reward-other: nan is not a finite number"),
     ],
 )
 def test_bad_arguments(mixed_colorshape, tmp_path, capsys, extra, message):

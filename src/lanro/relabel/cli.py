@@ -4,8 +4,24 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
+from lanro import locking
+from lanro.atomic import check_replaceable, check_separate, clean_leftovers
+from lanro.commands import (
+    EXIT_GATE,
+    LanroArgumentParser,
+    UserError,
+    finite_float,
+    given_options,
+    positive_float,
+    positive_int,
+    probability,
+    refuse_options,
+    run_command,
+    seed_value,
+)
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
@@ -29,7 +45,7 @@ class GateNotPassed(Exception):
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``lanro-relabel``."""
     defaults = HipssTrainConfig()
-    parser = argparse.ArgumentParser(
+    parser = LanroArgumentParser(
         prog=PROG,
         description="Write a new dataset holding a dataset's episodes plus transitions relabelled with "
         "hindsight instructions: HEIR uses the expert signal recorded in the dataset, HIPSS predicts "
@@ -59,19 +75,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="which steps (default future)",
     )
     group.add_argument(
-        "--k", type=int, default=DEFAULT_K, help=f"transitions per episode (default {DEFAULT_K})"
+        "--k", type=positive_int, default=DEFAULT_K, help=f"transitions per episode (default {DEFAULT_K})"
     )
     group.add_argument(
-        "--reward-achieved", type=float, default=REWARD_ACHIEVED, help="reward at the achieving step (0)"
+        "--reward-achieved",
+        type=finite_float,
+        default=REWARD_ACHIEVED,
+        help="reward at the achieving step (0)",
     )
     group.add_argument(
-        "--reward-other", type=float, default=REWARD_OTHER, help="reward at other steps (-0.9)"
+        "--reward-other", type=finite_float, default=REWARD_OTHER, help="reward at other steps (-0.9)"
     )
-    group.add_argument("--seed", type=int, default=0, help="seed for step choice, gating and HIPSS training")
+    group.add_argument(
+        "--seed", type=seed_value, default=0, help="seed for step choice, gating and HIPSS training"
+    )
     heir = parser.add_argument_group("HEIR")
     heir.add_argument(
         "--hindsight-prob",
-        type=float,
+        type=probability,
         default=1.0,
         help="keep each recorded expert signal with this probability (the paper: 0.25)",
     )
@@ -81,32 +102,31 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-model", help="where to save the trained model (default runs/hipss-<input name>)"
     )
     hipss.add_argument(
-        "--epochs", type=int, default=defaults.epochs, help=f"maximum epochs ({defaults.epochs})"
+        "--epochs", type=positive_int, default=defaults.epochs, help=f"maximum epochs ({defaults.epochs})"
     )
     hipss.add_argument(
-        "--patience", type=int, default=defaults.patience, help="stop after this many epochs without progress"
+        "--patience",
+        type=positive_int,
+        default=defaults.patience,
+        help="stop after this many epochs without progress",
     )
     hipss.add_argument(
         "--learning-rate",
-        type=float,
+        type=positive_float,
         default=defaults.learning_rate,
         help=f"Adam learning rate ({defaults.learning_rate:g})",
     )
-    hipss.add_argument("--threads", type=int, default=defaults.threads, help="torch threads (default 1)")
+    hipss.add_argument(
+        "--threads", type=positive_int, default=defaults.threads, help="torch threads (default 1)"
+    )
     hipss.add_argument(
         "--gate",
-        type=float,
+        type=probability,
         default=DEFAULT_GATE,
         help="held-out free-running meaning accuracy the model needs before it relabels (0.7)",
     )
     hipss.add_argument("--force", action="store_true", help="relabel even when the model misses the gate")
     return parser
-
-
-def fail(message: str, code: int = 1) -> int:
-    """Print a one-line error and return the exit code."""
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return code
 
 
 def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -> HipssCheckpoint:
@@ -171,48 +191,74 @@ def model_accuracy(model: HipssCheckpoint, source: LanroDataset) -> dict:
     return instruction_metrics(predicted, sequences.targets, model.language)
 
 
+HIPSS_TRAINING = ("save_model", "epochs", "patience", "learning_rate")
+HIPSS_ONLY = ("model", *HIPSS_TRAINING, "threads", "gate", "force")
+
+
+def check_options(args: argparse.Namespace, given: set[str]) -> None:
+    """Refuse options that do not apply to the chosen method."""
+    if args.method == HEIR:
+        refuse_options(given, HIPSS_ONLY, "to --with heir (they are options of --with hipss)")
+    else:
+        refuse_options(given, ("hindsight_prob",), "to --with hipss: it gates the expert's signal (HEIR)")
+        if args.model:
+            refuse_options(given, HIPSS_TRAINING, "with --model: the model is already trained")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-relabel``."""
-    args = build_parser().parse_args(argv)
-    try:
-        config = RelabelConfig(
-            strategy=args.strategy,
-            k=args.k,
-            reward_achieved=args.reward_achieved,
-            reward_other=args.reward_other,
-            seed=args.seed,
-        )
-        if not 0.0 <= args.hindsight_prob <= 1.0:
-            raise ValueError(f"--hindsight-prob {args.hindsight_prob}: use a probability in [0, 1]")
-        if args.method == HEIR and (args.model or args.save_model):
-            raise ValueError("--model and --save-model apply to --with hipss only")
-        if args.method == HIPSS and args.hindsight_prob != 1.0:
-            raise ValueError("--hindsight-prob gates the expert's signal: it applies to --with heir only")
-        if args.epochs < 1 or args.patience < 1 or args.threads < 1:
-            raise ValueError("--epochs, --patience and --threads must be at least 1")
-        if args.learning_rate <= 0:
-            raise ValueError(f"--learning-rate {args.learning_rate}: use a positive rate")
-    except ValueError as error:
-        return fail(str(error), 2)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    given = given_options(parser, argv)
+    return run_command(
+        PROG,
+        lambda: _main(args, given),
+        (DatasetError, CheckpointError),
+        lambda: f"{args.out} was not created (the input is untouched): rerun the command",
+    )
+
+
+def _main(args: argparse.Namespace, given: set[str]) -> int:
+    check_options(args, given)
+    config = RelabelConfig(
+        strategy=args.strategy,
+        k=args.k,
+        reward_achieved=args.reward_achieved,
+        reward_other=args.reward_other,
+        seed=args.seed,
+    )
     out = Path(args.out)
-    try:
-        source = LanroDataset(resolve(args.source, data_root(args.root)))
-        if out.exists() and not args.overwrite:
-            raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite")
-        if out.resolve() == source.path.resolve():
-            raise DatasetError(
-                "--out is the input dataset: relabelling writes a new dataset, choose another --out"
-            )
-        with torch_threads(args.threads):
+    source = LanroDataset(resolve(args.source, data_root(args.root)))
+    if out.resolve() == source.path.resolve():
+        raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")
+    check_separate(out, [source.path])
+    if (out.exists() or out.is_symlink()) and not args.overwrite:
+        raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite")
+    check_replaceable(out, "dataset")
+    with ExitStack() as stack:
+        if args.method == HIPSS and not args.model:
+            save_to = model_directory(args, source)
+            check_separate(save_to, [source.path, out], "--save-model")
+            stack.enter_context(locking.exclusive(save_to, "a HIPSS model"))
+            clean_leftovers(save_to)
+            if (save_to.exists() or save_to.is_symlink()) and not args.overwrite:
+                raise CheckpointError(
+                    f"{save_to} already exists: reuse it with --model {save_to}, choose --save-model, "
+                    "or pass --overwrite"
+                )
+            check_replaceable(save_to, "HIPSS model")
+        stack.enter_context(torch_threads(args.threads))
+        try:
             report = run(source, out, args, config)
-    except (DatasetError, CheckpointError) as error:
-        return fail(str(error))
-    except GateNotPassed as error:
-        return fail(str(error), 3)
-    except KeyboardInterrupt:
-        return fail(f"interrupted; {out} was not created (the input is untouched), rerun the command", 130)
+        except GateNotPassed as error:
+            raise UserError(str(error), EXIT_GATE) from None
     print("\n".join(report.lines()))
     return 0
+
+
+def model_directory(args: argparse.Namespace, source: LanroDataset) -> Path:
+    """Where a newly trained model is saved."""
+    return Path(args.save_model or Path("runs") / f"hipss-{source.name}")
 
 
 def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: RelabelConfig):
@@ -221,14 +267,9 @@ def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: Relab
     if args.method == HIPSS:
         if args.model:
             model = load_checkpoint(args.model)
-            model.check_vocabulary(source.vocabulary, str(source.path))
+            model.check_fits(source.vocabulary, source.shapes.state, str(source.path))
         else:
-            save_to = Path(args.save_model or Path("runs") / f"hipss-{source.name}")
-            if save_to.exists() and not args.overwrite:
-                raise CheckpointError(
-                    f"{save_to} already exists: reuse it with --model {save_to}, choose --save-model, "
-                    "or pass --overwrite"
-                )
+            save_to = model_directory(args, source)
             model = train_model(source, args, save_to)
             print(f"HIPSS model saved to {save_to} [{model.fingerprint}]")
         accuracy = model_accuracy(model, source)

@@ -83,7 +83,7 @@ def heir_hindsights(source: LanroDataset, hindsight_prob: float, seed: int) -> d
 def hipss_hindsights(source: LanroDataset, model: HipssCheckpoint) -> tuple[dict[int, Hindsight], dict]:
     """Episode index -> the model's instruction for each wrong-object contact, and the agreement of
     those predictions with the expert's words where the dataset recorded them."""
-    model.check_vocabulary(source.vocabulary, str(source.path))
+    model.check_fits(source.vocabulary, source.shapes.state, str(source.path))
     language = model.language
     sequences = contact_sequences(source)
     if len(sequences) == 0:

@@ -1,7 +1,9 @@
 """Self-contained HIPSS checkpoints: a directory with ``model.safetensors`` (weights and the observation
 normaliser) and ``hipss.json`` (architecture, mode, vocabulary, training provenance, held-out metrics).
 
-No pickled Python objects; written to a temporary directory and renamed into place.
+No pickled Python objects; written to a temporary directory and renamed into place. The weights'
+fingerprint and a seal over the whole of ``hipss.json`` bind the recorded metrics (which the relabelling
+gate trusts) and vocabulary to the weights: an edited metric, word or weight is refused on loading.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save_file
 
-from lanro.atomic import write_directory
+from lanro.atomic import ReplaceRefused, check_replaceable, write_directory
+from lanro.datasets.integrity import seal_of, sealed
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
@@ -22,7 +25,7 @@ from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "hipss.json"
 CHECKPOINT_FORMAT = "lanro-hipss"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: hipss.json sealed
 
 
 class CheckpointError(ValueError):
@@ -42,6 +45,17 @@ class HipssCheckpoint:
     def fingerprint(self) -> str:
         """Hash of the weights, architecture and vocabulary."""
         return self.meta["fingerprint"]
+
+    def check_fits(self, vocabulary: list[str], observation_size: int, where: str) -> None:
+        """Raise CheckpointError unless a dataset's vocabulary and observation size are the model's."""
+        self.check_vocabulary(vocabulary, where)
+        expected = self.model.architecture.observation_size
+        if observation_size != expected:
+            raise CheckpointError(
+                f"the HIPSS model {self.path or ''} reads {expected} observation values but {where} has "
+                f"{observation_size} (another number of objects): train a model on a dataset with the "
+                "same objects (omit --model)"
+            )
 
     def check_vocabulary(self, vocabulary: list[str], where: str) -> None:
         """Raise CheckpointError unless ``vocabulary`` (of a dataset) is the checkpoint's."""
@@ -72,6 +86,10 @@ def save_checkpoint(
     path = Path(path)
     if path.exists() and not overwrite:
         raise CheckpointError(f"{path} already exists: choose another model directory or pass --overwrite")
+    try:
+        check_replaceable(path, "HIPSS model")
+    except ReplaceRefused as error:
+        raise CheckpointError(str(error)) from None
     state = {name: tensor.detach().contiguous() for name, tensor in model.state_dict().items()}
     architecture = model.architecture.as_dict()
     vocabulary = list(language.vocabulary)
@@ -86,6 +104,8 @@ def save_checkpoint(
         "vocabulary": vocabulary,
         **extra,
     }
+
+    meta = sealed(meta)
 
     def write(directory: Path) -> None:
         save_file(state, str(directory / WEIGHTS_FILE))
@@ -106,10 +126,20 @@ def load_checkpoint(path: str | Path) -> HipssCheckpoint:
         )
     try:
         meta = json.loads(config_path.read_text(encoding="utf-8"))
-        if meta.get("format") != CHECKPOINT_FORMAT or meta.get("format_version") != CHECKPOINT_VERSION:
+        if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+            raise CheckpointError(f"{config_path} is not a {CHECKPOINT_FORMAT} checkpoint")
+        if meta.get("format_version") != CHECKPOINT_VERSION:
             raise CheckpointError(
-                f"{config_path} is not a version-{CHECKPOINT_VERSION} {CHECKPOINT_FORMAT} checkpoint"
+                f"{config_path} is a version-{meta.get('format_version')} {CHECKPOINT_FORMAT} checkpoint, "
+                f"this toolkit reads version {CHECKPOINT_VERSION} (its metrics are sealed): retrain the model"
             )
+        if meta.get("seal") != seal_of(meta):
+            raise CheckpointError(
+                f"{config_path} was edited after the model was saved (its seal does not match): its metrics "
+                "and vocabulary cannot be trusted, retrain the model or restore the file"
+            )
+        if not isinstance(meta.get("validation", {}), dict):
+            raise CheckpointError(f"{config_path}: validation is not an object: retrain the model")
         architecture = HipssArchitecture(**meta["architecture"])
         language = Language(Mode.parse(meta["mode"]), verbs=tuple(meta["verbs"]), synonyms=meta["synonyms"])
         state = load_file(str(weights_path))
