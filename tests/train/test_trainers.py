@@ -83,8 +83,7 @@ def test_online_runs_end_to_end(hindsight, tmp_path):
         "default",
         "--hindsight",
         hindsight,
-        "--hindsight-prob",
-        "1",
+        *(["--hindsight-prob", "1"] if "heir" in hindsight else []),
         "--epochs",
         "2",
     ]

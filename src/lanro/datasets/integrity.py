@@ -9,61 +9,37 @@ This guards against damage and hand edits, not against a forger who recomputes t
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
+from lanro.file_hashes import SEAL_KEY, file_sha256, is_sealed, matches, records_of, sealed, tree_files
 
-CHUNK = 1 << 22
-SEAL_KEY, FILES_KEY = "seal", "files"
+__all__ = ["FILES_KEY", "SEAL_KEY", "file_sha256", "sealed"]
 
-
-def file_sha256(path: Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(CHUNK):
-            digest.update(block)
-    return digest.hexdigest()
-
-
+FILES_KEY = "files"
 COVERED = ("meta", "data")  # the folders a reader uses; anything else beside them is ignored
 
 
 def dataset_files(root: Path) -> list[str]:
     """Every file under ``meta/`` and ``data/`` except ``meta/lanro.json``, as sorted relative paths."""
     return sorted(
-        path.relative_to(root).as_posix()
+        f"{folder}/{name}"
         for folder in COVERED
-        for path in (root / folder).rglob("*")
-        if (path.is_file() or path.is_symlink()) and path.relative_to(root).as_posix() != s.LANRO_META_PATH
+        if (root / folder).is_dir()
+        for name in tree_files(root / folder)
+        if f"{folder}/{name}" != s.LANRO_META_PATH
     )
 
 
 def file_records(root: Path) -> dict[str, dict]:
     """``{relative path: {"sha256", "bytes"}}`` for every file of the dataset at ``root``."""
-    return {
-        name: {"sha256": file_sha256(root / name), "bytes": (root / name).stat().st_size}
-        for name in dataset_files(root)
-    }
-
-
-def seal_of(meta: dict) -> str:
-    """Hex SHA-256 of ``meta`` without its seal, in canonical JSON."""
-    body = {key: value for key, value in meta.items() if key != SEAL_KEY}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-def sealed(meta: dict) -> dict:
-    """``meta`` with its seal added."""
-    return {**meta, SEAL_KEY: seal_of(meta)}
+    return records_of(root, dataset_files(root))
 
 
 def check_seal(meta: dict, where: Path) -> None:
     """Raise DatasetError unless ``meta`` carries a seal that matches its content."""
-    if meta.get(SEAL_KEY) != seal_of(meta):
+    if not is_sealed(meta):
         raise DatasetError(
             f"{where} was edited or damaged after the dataset was written (its seal does not match): "
             "re-create the dataset, or restore the original file"
@@ -87,8 +63,7 @@ def check_file_list(root: Path, files: dict[str, dict]) -> None:
 def check_file(root: Path, name: str, record: dict) -> None:
     """Raise DatasetError unless the file ``name`` has its recorded size and SHA-256."""
     path = root / name
-    size = path.stat().st_size
-    if size != record["bytes"] or file_sha256(path) != record["sha256"]:
+    if not matches(root, name, record):
         raise DatasetError(
             f"{path} differs from the file the dataset was written with (its hash does not match "
             f"meta/lanro.json): the dataset was modified or damaged, re-create it"

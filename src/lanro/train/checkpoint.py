@@ -1,6 +1,8 @@
 """Self-contained LCSAC checkpoints: ``agent.safetensors`` (every network, the temperature, the
 observation normaliser and the optimiser moments) and ``agent.json`` (sizes, config, vocabulary,
 environment, counters). No pickled objects; written to a temporary directory and renamed into place.
+``agent.json`` is sealed and records the fingerprint of the policy's tensors, so an edited vocabulary,
+mode, size or weight is refused on loading instead of being used under the old fingerprint.
 """
 
 from __future__ import annotations
@@ -14,10 +16,11 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from lanro.atomic import write_directory
+from lanro.file_hashes import is_sealed, sealed
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 
 WEIGHTS_FILE, CONFIG_FILE = "agent.safetensors", "agent.json"
-FORMAT, VERSION = "lanro-lcsac", 1
+FORMAT, VERSION = "lanro-lcsac", 2  # 2: agent.json sealed
 OPTIMISERS = ("actor_optimiser", "critic_optimiser", "alpha_optimiser")
 
 
@@ -64,6 +67,7 @@ def save_agent(agent: LcsacAgent, path: str | Path, meta: dict) -> str:
         "optimiser_groups": {name: getattr(agent, name).state_dict()["param_groups"] for name in OPTIMISERS},
         **meta,
     }
+    payload = sealed(payload)
 
     def write(directory: Path) -> None:
         save_file(tensors, str(directory / WEIGHTS_FILE))
@@ -83,8 +87,18 @@ def load_agent(path: str | Path) -> tuple[LcsacAgent, dict]:
         )
     try:
         meta = json.loads((path / CONFIG_FILE).read_text(encoding="utf-8"))
-        if meta.get("format") != FORMAT or meta.get("format_version") != VERSION:
-            raise AgentCheckpointError(f"{path / CONFIG_FILE} is not a version-{VERSION} {FORMAT} checkpoint")
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            raise AgentCheckpointError(f"{path / CONFIG_FILE} is not a {FORMAT} checkpoint")
+        if meta.get("format_version") != VERSION:
+            raise AgentCheckpointError(
+                f"{path / CONFIG_FILE} is a version-{meta.get('format_version')} {FORMAT} checkpoint, this "
+                f"toolkit reads version {VERSION}: train the policy again with this version"
+            )
+        if not is_sealed(meta):
+            raise AgentCheckpointError(
+                f"{path / CONFIG_FILE} was edited after the policy was saved (its seal does not match): its "
+                "vocabulary, mode and sizes cannot be trusted; restore the file or train again"
+            )
         tensors = load_file(str(path / WEIGHTS_FILE))
         agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]))
         agent.actor.load_state_dict(_part(tensors, "actor."))

@@ -5,18 +5,41 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import sys
+import shutil
 import time
+from pathlib import Path
 
-from lanro.cluster import BACKENDS
+from lanro import locking
+from lanro.atomic import check_replaceable, check_separate
+from lanro.cluster import BACKENDS, ClusterError
+from lanro.commands import (
+    LanroArgumentParser,
+    UserError,
+    float_in,
+    given_options,
+    int_at_least,
+    int_in,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    probability,
+    refuse_options,
+    run_command,
+    seed_value,
+)
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.reader import LanroDataset
+from lanro.env.modes import Mode
+from lanro.env.reach import MAX_OBJECTS
 from lanro.progress import progress_bar
 from lanro.relabel.hipss.checkpoint import CheckpointError
+from lanro.relabel.strategies import Strategy
 from lanro.train.agent import SacConfig
 from lanro.train.checkpoint import AgentCheckpointError
+from lanro.train.dataset_source import check_trainable_together
 from lanro.train.offline import OfflineConfig, train_offline
-from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, train_online
+from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 from lanro.train.run_dir import RunDirectory, RunError
 
 PROG = "lanro-train"
@@ -26,7 +49,7 @@ PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``lanro-train``."""
-    parser = argparse.ArgumentParser(
+    parser = LanroArgumentParser(
         prog=PROG,
         description="Train language-conditioned SAC (LCSAC) offline on datasets or online in the LANRO "
         "environment, with optional hindsight relabelling (HEIR, HIPSS). A run directory gets the resolved "
@@ -44,29 +67,37 @@ def build_parser() -> argparse.ArgumentParser:
     kind.add_argument("--resume", metavar="RUN", help="continue the run in this directory")
     parser.add_argument("--out", help="run directory to create (default runs/<mode>-<hindsight>-<seed>)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, help="torch threads (default: 1 online, 2 offline)")
+    parser.add_argument("--seed", type=seed_value, default=0)
+    parser.add_argument("--threads", type=positive_int, help="torch threads (default: 1 online, 2 offline)")
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     sac = parser.add_argument_group("LCSAC (SPEC §4)")
     sac.add_argument("--preset", choices=["paper"], help="the paper's hyperparameters (see README)")
-    sac.add_argument("--batch-size", type=int, default=1024)
-    sac.add_argument("--gamma", type=float, default=0.98)
-    sac.add_argument("--lr", type=float, default=1e-3, help="actor, critic and temperature learning rate")
-    sac.add_argument("--alpha", type=float, help="fixed temperature (default: auto-tuned)")
+    sac.add_argument("--batch-size", type=positive_int, default=1024)
+    sac.add_argument(
+        "--gamma", type=float_in(0.0, 1.0, high_open=True), default=0.98, help="discount in [0, 1)"
+    )
+    sac.add_argument(
+        "--lr", type=positive_float, default=1e-3, help="actor, critic and temperature learning rate"
+    )
+    sac.add_argument("--alpha", type=positive_float, help="fixed temperature (default: auto-tuned)")
     sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper (default: two)")
     sac.add_argument("--one-hot", action="store_true", help="one-hot words instead of learned embeddings")
     sac.add_argument(
-        "--bc-weight", type=float, help="behaviour-cloning weight (offline default 2.5, online 0)"
+        "--bc-weight",
+        type=non_negative_float,
+        help="behaviour-cloning weight (offline default 2.5, online 0)",
     )
     online = parser.add_argument_group("online")
-    online.add_argument("--mode", default="default", help="instruction mode")
-    online.add_argument("--num-objects", type=int, default=2)
+    online.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
+    online.add_argument("--num-objects", type=int_in(1, MAX_OBJECTS), default=2)
     online.add_argument("--hindsight", choices=HINDSIGHT_MODES, default="none")
     online.add_argument(
-        "--hindsight-prob", type=float, default=0.25, help="expert-signal gating (paper 0.25)"
+        "--hindsight-prob", type=probability, default=0.25, help="expert-signal gating (paper 0.25)"
     )
-    online.add_argument("--workers", type=int, default=2, help="rollout worker processes (or Ray actors)")
+    online.add_argument(
+        "--workers", type=int_at_least(0), default=2, help="rollout worker processes (or Ray actors)"
+    )
     online.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -75,23 +106,29 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
     )
-    online.add_argument("--epochs", type=int, help="epochs (default 20; with --resume: extend to this many)")
-    online.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
-    online.add_argument("--episodes-per-worker", type=int, default=2, help="episodes per worker per cycle")
-    online.add_argument("--updates-per-cycle", type=int, default=30)
-    online.add_argument("--eval-episodes", type=int, default=20)
-    online.add_argument("--replay-size", type=int, default=1_000_000)
-    online.add_argument("--strategy", default="future", help="HEIR/HIPSS replay strategy")
     online.add_argument(
-        "--relabel-ratio", type=float, help="share of relabelled transitions per batch (0.25)"
+        "--epochs", type=positive_int, help="epochs (default 20; with --resume: extend to this many)"
     )
-    online.add_argument("--hipss-gate", type=float, default=0.7)
+    online.add_argument("--cycles", type=positive_int, default=50, help="cycles per epoch")
+    online.add_argument(
+        "--episodes-per-worker", type=positive_int, default=2, help="episodes per worker per cycle"
+    )
+    online.add_argument("--updates-per-cycle", type=positive_int, default=30)
+    online.add_argument("--eval-episodes", type=positive_int, default=20)
+    online.add_argument("--replay-size", type=positive_int, default=1_000_000)
+    online.add_argument(
+        "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"
+    )
+    online.add_argument(
+        "--relabel-ratio", type=probability, help="share of relabelled transitions per batch (0.25)"
+    )
+    online.add_argument("--hipss-gate", type=probability, default=0.7)
     online.add_argument("--prefill", action="append", default=[], help="dataset to start the replay with")
     online.add_argument("--record", help="also save the run's training episodes as a dataset here")
     offline = parser.add_argument_group("offline")
     offline.add_argument("--dataset", action="append", default=[], help="dataset to learn from (repeatable)")
-    offline.add_argument("--steps", type=int, default=20_000, help="gradient updates")
-    offline.add_argument("--eval-every", type=int, default=2_000, help="updates between evaluations")
+    offline.add_argument("--steps", type=positive_int, default=20_000, help="gradient updates")
+    offline.add_argument("--eval-every", type=positive_int, default=2_000, help="updates between evaluations")
     return parser
 
 
@@ -161,94 +198,208 @@ def run_online(args: argparse.Namespace, run: RunDirectory, config: OnlineConfig
         bar.close()
 
 
+OFFLINE_ONLY = ("dataset", "steps", "eval_every")
+ONLINE_ONLY = (
+    "mode",
+    "num_objects",
+    "hindsight",
+    "hindsight_prob",
+    "workers",
+    "epochs",
+    "cycles",
+    "episodes_per_worker",
+    "updates_per_cycle",
+    "replay_size",
+    "strategy",
+    "hipss_gate",
+    "prefill",
+    "record",
+)
+RESUMABLE = ("resume", "epochs", "backend", "address", "tensorboard", "root")
+
+
+def check_options(args: argparse.Namespace, given: set[str]) -> None:
+    """Refuse options that do not apply to the chosen trainer, hindsight mode or backend."""
+    if args.resume:
+        kept = sorted(given - set(RESUMABLE))
+        refuse_options(given, kept, "with --resume: a resumed run keeps its saved settings")
+        return
+    if args.offline:
+        refuse_options(given, (*ONLINE_ONLY, "backend", "address"), "to --offline (options of --online)")
+        return
+    refuse_options(given, OFFLINE_ONLY, "to --online (options of --offline)")
+    if args.hindsight == "none":
+        refuse_options(given, ("strategy", "relabel_ratio"), "with --hindsight none")
+    if args.hindsight not in ("heir", "heir+hipss"):
+        refuse_options(given, ("hindsight_prob",), f"with --hindsight {args.hindsight} (it gates HEIR)")
+    if args.hindsight not in ("hipss", "heir+hipss"):
+        refuse_options(given, ("hipss_gate",), f"with --hindsight {args.hindsight} (it gates HIPSS)")
+    if args.backend != "ray":
+        refuse_options(given, ("address",), "without --backend ray")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-train``."""
-    args = build_parser().parse_args(argv)
-    run: RunDirectory | None = None
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    given = given_options(parser, argv)
+    state: dict = {"run": None}
+
+    def interrupted() -> str:
+        run = state["run"]
+        if run is not None and run.has_checkpoint():
+            return f"continue with: lanro-train --resume {run.path}"
+        return "no checkpoint was written: rerun the command"
+
+    return run_command(
+        PROG,
+        lambda: _main(args, given, state),
+        (DatasetError, RunError, CheckpointError, AgentCheckpointError, ClusterError),
+        interrupted,
+    )
+
+
+def new_config(args: argparse.Namespace) -> tuple[OfflineConfig | OnlineConfig, str, list[Path]]:
+    """The configuration of a new run, its directory and its input datasets (opened and verified)."""
+    root = data_root(args.root)
+    if args.offline:
+        if not args.dataset:
+            raise UserError("--offline needs at least one --dataset", 2)
+        paths = [resolve(d, root) for d in args.dataset]
+        check_trainable_together([verified(path) for path in paths])
+        config: OfflineConfig | OnlineConfig = OfflineConfig(
+            datasets=tuple(str(path) for path in paths),
+            steps=args.steps,
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            seed=args.seed,
+            threads=args.threads or 2,
+            relabel_ratio=args.relabel_ratio,
+            sac=sac_config(args, offline=True),
+        )
+        return config, args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}", paths
+    epochs = args.epochs or (PAPER_EPOCHS.get(args.mode.lower(), 20) if args.preset else 20)
+    workers = 16 if args.preset == "paper" and args.workers == 2 else args.workers
+    paths = [resolve(d, root) for d in args.prefill]
+    config = OnlineConfig(
+        mode=args.mode,
+        num_objects=args.num_objects,
+        hindsight=args.hindsight,
+        hindsight_prob=args.hindsight_prob,
+        workers=workers,
+        epochs=epochs,
+        cycles=args.cycles,
+        episodes_per_worker=args.episodes_per_worker,
+        updates_per_cycle=args.updates_per_cycle,
+        eval_episodes=args.eval_episodes,
+        replay_size=args.replay_size,
+        strategy=args.strategy,
+        relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
+        hipss_gate=args.hipss_gate,
+        prefill=tuple(str(path) for path in paths),
+        record=args.record,
+        seed=args.seed,
+        threads=args.threads or 1,
+        backend=args.backend or "local",
+        address=args.address,
+        sac=sac_config(args, offline=False),
+    )
+    for path in paths:
+        check_prefill(verified(path), config)
+    return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths
+
+
+def verified(path: Path) -> LanroDataset:
+    """A dataset opened with every data file checked against its hashes (before anything is replaced)."""
+    dataset = LanroDataset(path)
+    dataset.verify_files()
+    return dataset
+
+
+def check_record(record: str | None, inputs: list[Path], out: Path, overwrite: bool) -> None:
+    """``--record`` must be a new path (or, with ``--overwrite``, a dataset) apart from every input."""
+    if record is None:
+        return
+    target = Path(record)
+    check_separate(target, [*inputs, out], "--record")
+    if (target.exists() or target.is_symlink()) and not overwrite:
+        raise DatasetError(f"--record {target} already exists: choose another path or pass --overwrite")
+    check_replaceable(target, "dataset")
+
+
+def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
+    check_options(args, given)
+    if args.resume:
+        out = Path(args.resume)
+        with locking.exclusive(out, "a training run"):
+            run = RunDirectory.open(out)
+            state["run"] = run
+            config = resumed_config(args, run)
+            if isinstance(config, OnlineConfig) and config.record:
+                check_record(config.record, [Path(p) for p in config.prefill], out, overwrite=True)
+            return train(args, run, config, resume=run.has_checkpoint())
+    config, out_name, inputs = new_config(args)
+    out = Path(out_name)
+    check_separate(out, inputs)
+    if isinstance(config, OnlineConfig):
+        check_record(config.record, inputs, out, args.overwrite)
+    with locking.exclusive(out, "a training run"):
+        RunDirectory.check_new(out, args.overwrite)
+        run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite)
+        state["run"] = run
+        try:
+            return train(args, run, config, resume=False)
+        except BaseException:
+            if not run.has_checkpoint():  # nothing worth resuming: leave nothing behind
+                shutil.rmtree(run.path, ignore_errors=True)
+                state["run"] = None
+            raise
+
+
+def resumed_config(args: argparse.Namespace, run: RunDirectory) -> OfflineConfig | OnlineConfig:
+    """The saved configuration of a run, with the changes ``--resume`` allows."""
+    saved = run.config
     try:
-        if args.resume:
-            run = RunDirectory.open(args.resume)
-            saved = run.config
-            if saved["trainer"] == "offline":
-                config = OfflineConfig.from_dict(saved)
-            else:
-                config = OnlineConfig.from_dict(saved)
-                changes = {}
-                if args.epochs is not None and args.epochs != config.epochs:
-                    changes["epochs"] = args.epochs
-                if args.backend is not None:  # where the workers run does not change the results
-                    changes.update(backend=args.backend, address=args.address)
-                if changes:
-                    config = dataclasses.replace(config, **changes)
-                    run.save_config(config.as_dict())
-            resume = True
-        else:
-            root = data_root(args.root)
-            threads = args.threads
-            if args.offline:
-                if not args.dataset:
-                    raise ValueError("--offline needs at least one --dataset")
-                config = OfflineConfig(
-                    datasets=tuple(str(resolve(d, root)) for d in args.dataset),
-                    steps=args.steps,
-                    eval_every=args.eval_every,
-                    eval_episodes=args.eval_episodes,
-                    seed=args.seed,
-                    threads=threads or 2,
-                    relabel_ratio=args.relabel_ratio,
-                    sac=sac_config(args, offline=True),
-                )
-                out = args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}"
-            else:
-                epochs = args.epochs or (PAPER_EPOCHS.get(args.mode.lower(), 20) if args.preset else 20)
-                workers = 16 if args.preset == "paper" and args.workers == 2 else args.workers
-                config = OnlineConfig(
-                    mode=args.mode,
-                    num_objects=args.num_objects,
-                    hindsight=args.hindsight,
-                    hindsight_prob=args.hindsight_prob,
-                    workers=workers,
-                    epochs=epochs,
-                    cycles=args.cycles,
-                    episodes_per_worker=args.episodes_per_worker,
-                    updates_per_cycle=args.updates_per_cycle,
-                    eval_episodes=args.eval_episodes,
-                    replay_size=args.replay_size,
-                    strategy=args.strategy,
-                    relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
-                    hipss_gate=args.hipss_gate,
-                    prefill=tuple(str(resolve(d, root)) for d in args.prefill),
-                    record=args.record,
-                    seed=args.seed,
-                    threads=threads or 1,
-                    backend=args.backend or "local",
-                    address=args.address,
-                    sac=sac_config(args, offline=False),
-                )
-                out = args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}"
-            run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite)
-            resume = False
-        if args.tensorboard:
-            run.enable_tensorboard()
+        if saved["trainer"] == "offline":
+            if args.epochs is not None or args.backend is not None:
+                raise UserError("--epochs and --backend apply to online runs: this run is offline", 2)
+            return OfflineConfig.from_dict(saved)
+        config = OnlineConfig.from_dict(saved)
+    except (KeyError, TypeError, ValueError) as error:
+        if isinstance(error, UserError):
+            raise
+        raise RunError(
+            f"{run.path / 'config.json'} is damaged ({error}): the run cannot be resumed"
+        ) from None
+    changes: dict = {}
+    if args.epochs is not None and args.epochs != config.epochs:
+        if args.epochs < run.progress().get("epoch", 0) if run.has_checkpoint() else False:
+            raise UserError(f"--epochs {args.epochs}: the run already finished more epochs", 2)
+        changes["epochs"] = args.epochs
+    if args.backend is not None:  # where the workers run does not change the results
+        changes.update(backend=args.backend, address=args.address)
+    if changes:
+        config = dataclasses.replace(config, **changes)
+        run.save_config(config.as_dict())
+    return config
+
+
+def train(args: argparse.Namespace, run: RunDirectory, config, resume: bool) -> int:
+    """Run (or continue) the training and print the closing line."""
+    if args.resume and not resume:
+        print(f"{PROG}: {run.path} has no checkpoint yet: starting it from the beginning")
+        run.truncate_metrics(-1)
+    if args.tensorboard:
+        run.enable_tensorboard()
+    try:
         if isinstance(config, OfflineConfig):
             last = run_offline(args, run, config, resume)
         else:
             last = run_online(args, run, config, resume)
-    except (DatasetError, RunError, CheckpointError, AgentCheckpointError) as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 1
-    except ValueError as error:  # a bad argument value
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 2
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        if run is not None:
-            print(f"{PROG}: continue with: lanro-train --resume {run.path}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        where = f"; continue with: lanro-train --resume {run.path}" if run is not None else ""
-        print(f"{PROG}: interrupted{where}", file=sys.stderr)
-        return 130
+        if isinstance(error, ClusterError) or not run.has_checkpoint():
+            raise
+        raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
     interval = last.get("eval_success_ci95")
     spread = f" (95 % interval {interval[0]:.2f}-{interval[1]:.2f})" if interval else ""
     print(

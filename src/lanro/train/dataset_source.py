@@ -11,21 +11,26 @@ from lanro.train.batch import Batch
 MUST_AGREE = ("mode", "vocabulary", "observation_size", "num_objects")
 
 
+def check_trainable_together(datasets: list[LanroDataset]) -> None:
+    """Raise DatasetError naming the first property on which the datasets differ."""
+    if not datasets:
+        raise DatasetError("give at least one --dataset")
+    first = datasets[0]
+    for other in datasets[1:]:
+        for key in MUST_AGREE:
+            if first.content.get(key) != other.content.get(key):
+                raise DatasetError(
+                    f"cannot train on {first.path} and {other.path} together: {key} differs "
+                    f"({first.content.get(key)!r} vs {other.content.get(key)!r})"
+                )
+
+
 class DatasetSource:
     """Every transition of the datasets as flat arrays. ``terminated`` comes from ``next.done`` only: a
     50-step truncation is not a termination, so its next state is bootstrapped."""
 
     def __init__(self, datasets: list[LanroDataset]) -> None:
-        if not datasets:
-            raise DatasetError("give at least one --dataset")
-        first = datasets[0]
-        for other in datasets[1:]:
-            for key in MUST_AGREE:
-                if first.content.get(key) != other.content.get(key):
-                    raise DatasetError(
-                        f"cannot train on {first.path} and {other.path} together: {key} differs "
-                        f"({first.content.get(key)!r} vs {other.content.get(key)!r})"
-                    )
+        check_trainable_together(datasets)
         parts = [d.transitions() for d in datasets]
         self.datasets = datasets
         self.state = np.concatenate([p["state"] for p in parts])

@@ -16,7 +16,7 @@ from lanro.train.checkpoint import load_agent, save_agent
 from lanro.train.dataset_source import DatasetSource
 from lanro.train.evaluation import evaluate, evaluation_seeds
 from lanro.train.policy import AgentPolicy
-from lanro.train.run_dir import RunDirectory, RunError
+from lanro.train.run_dir import RunDirectory
 
 
 @dataclass(frozen=True)
@@ -67,15 +67,13 @@ def train_offline(
         vocabulary=len(content["vocabulary"]),
     )
     rng = np.random.default_rng([config.seed, 0x0FF])
-    if resume and run.has_checkpoint():
+    if resume:
         agent, _ = load_agent(run.agent_path)
         progress = run.progress()
         rng.bit_generator.state = progress["sampler"]
         started_at = progress["updates"]
         run.truncate_metrics(started_at)
     else:
-        if resume:
-            raise RunError(f"{run.path} has no checkpoint yet: start it again without --resume")
         agent = LcsacAgent(sizes, config.sac, seed=config.seed)
         agent.normaliser.update(source.state)
         started_at = 0

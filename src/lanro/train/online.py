@@ -132,18 +132,26 @@ class OnlineState:
     eval_steps: int = 0
 
 
-def _prefill(replay: EpisodeReplay, agent: LcsacAgent, paths: tuple[str, ...], language: Language) -> int:
+def check_prefill(dataset: LanroDataset, config: OnlineConfig) -> None:
+    """Raise DatasetError unless ``dataset`` was collected in the run's mode with its objects."""
+    mode = Mode.parse(config.mode)
+    if list(dataset.vocabulary) != list(Language(mode).vocabulary):
+        raise DatasetError(
+            f"--prefill {dataset.path}: collected in mode {dataset.content.get('mode')!r}, which does not "
+            f"match the run's mode {mode.value!r}: prefill with a dataset of the same mode"
+        )
+    if dataset.shapes.state != ObservationLayout(mode, config.num_objects).size:
+        raise DatasetError(
+            f"--prefill {dataset.path}: collected with {dataset.content.get('num_objects')} objects, the run "
+            f"uses {config.num_objects}: prefill with a dataset of the same object count"
+        )
+
+
+def _prefill(replay: EpisodeReplay, agent: LcsacAgent, config: OnlineConfig) -> int:
     added = 0
-    for path in paths:
+    for path in config.prefill:
         dataset = LanroDataset(path)
-        if (
-            list(dataset.vocabulary) != list(language.vocabulary)
-            or dataset.shapes.state != agent.sizes.observation
-        ):
-            raise DatasetError(
-                f"--prefill {path}: collected in mode {dataset.content.get('mode')!r}, which does not match "
-                f"the run's mode {language.mode.value!r}: prefill with a dataset of the same mode"
-            )
+        check_prefill(dataset, config)
         for index in np.flatnonzero(dataset.episodes["method"] == s.ORIGINAL):
             record = dataset.episode(int(index))
             replay.add(record)
@@ -157,7 +165,7 @@ def _fresh_state(
 ) -> OnlineState:
     agent = LcsacAgent(sizes, config.sac, seed=config.seed)
     replay = EpisodeReplay(config.replay_size, sizes.observation, sizes.action, sizes.instruction)
-    _prefill(replay, agent, config.prefill, language)
+    _prefill(replay, agent, config)
     companion = HipssCompanion(language, layout, gate=config.hipss_gate) if config.uses_hipss else None
     return OnlineState(agent, replay, np.random.default_rng([config.seed, 0x0A1]), companion)
 
@@ -201,26 +209,26 @@ def _load(
 ) -> OnlineState:
     agent, _ = load_agent(run.agent_path)
     progress = run.progress()
-    rng = np.random.default_rng()
-    rng.bit_generator.state = progress["sampler"]
-    companion = None
-    if config.uses_hipss:
-        companion = HipssCompanion(language, layout, gate=config.hipss_gate)
-        if (run.latest / "hipss").is_dir():
-            checkpoint = load_checkpoint(run.latest / "hipss")
-            companion.model, companion.validation = checkpoint.model, checkpoint.meta["validation"]
-            companion.active, companion.trainings = checkpoint.meta["active"], checkpoint.meta["trainings"]
+    try:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = progress["sampler"]
+        companion = None
+        if config.uses_hipss:
+            companion = HipssCompanion(language, layout, gate=config.hipss_gate)
+            if (run.latest / "hipss").is_dir():
+                checkpoint = load_checkpoint(run.latest / "hipss")
+                companion.model, companion.validation = checkpoint.model, checkpoint.meta["validation"]
+                companion.active = checkpoint.meta["active"]
+                companion.trainings = checkpoint.meta["trainings"]
+        replay = load_replay(run.latest / "replay")
+        counters = [int(progress[key]) for key in ("epoch", "next_episode", "env_steps", "eval_steps")]
+    except (KeyError, TypeError, ValueError, OSError) as error:
+        raise RunError(
+            f"the checkpoint {run.latest} cannot be resumed ({type(error).__name__}: {error}): start the "
+            "run over with --overwrite"
+        ) from None
     run.truncate_metrics(progress["updates"])
-    return OnlineState(
-        agent,
-        load_replay(run.latest / "replay"),
-        rng,
-        companion,
-        progress["epoch"],
-        progress["next_episode"],
-        progress["env_steps"],
-        progress["eval_steps"],
-    )
+    return OnlineState(agent, replay, rng, companion, *counters)
 
 
 def write_recording(run: RunDirectory, config: OnlineConfig, language: Language, sizes: Sizes) -> Path:
@@ -240,7 +248,7 @@ def write_recording(run: RunDirectory, config: OnlineConfig, language: Language,
         "content": content,
         "created": {"command": "lanro-train --online --record", "run": str(run.path)},
     }
-    with DatasetWriter(
+    with DatasetWriter(  # the path was checked when the run started: new, or a dataset to replace
         config.record, s.Shapes(state=sizes.observation, action=sizes.action), metadata, overwrite=True
     ) as writer:
         for shard in shards:
@@ -270,8 +278,6 @@ def train_online(
     layout = ObservationLayout(mode, config.num_objects)
     sizes = Sizes(observation=layout.size, action=3, vocabulary=language.size)
     if resume:
-        if not run.has_checkpoint():
-            raise RunError(f"{run.path} has no checkpoint yet: start it again without --resume")
         state = _load(run, config, language, layout)
     else:
         state = _fresh_state(config, sizes, language, layout)

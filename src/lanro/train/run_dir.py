@@ -4,6 +4,10 @@ runs/<name>/config.json            what was asked, fully resolved
 runs/<name>/metrics.jsonl          one JSON object per evaluation
 runs/<name>/checkpoints/latest/    the newest checkpoint (weights, optimisers, counters)
 runs/<name>/tensorboard/           with --tensorboard
+
+A checkpoint's ``progress.json`` records the SHA-256 of every file of the checkpoint and is sealed, so
+a damaged or edited checkpoint is refused with a one-line error before it is resumed. The caller holds
+the run's lock (:mod:`lanro.locking`) while it works on a run.
 """
 
 from __future__ import annotations
@@ -14,9 +18,17 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from lanro.atomic import write_directory
+from lanro.atomic import (
+    check_replaceable,
+    clean_leftovers,
+    replace_directory,
+    temporary_sibling,
+    write_directory,
+)
+from lanro.file_hashes import is_sealed, matches, records_of, sealed, tree_files
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINTS = "config.json", "metrics.jsonl", "checkpoints"
+PROGRESS_FILE = "progress.json"
 
 
 class RunError(ValueError):
@@ -29,37 +41,65 @@ class RunDirectory:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._tensorboard = None
+        self._progress: dict | None = None
+
+    @staticmethod
+    def check_new(path: str | Path, overwrite: bool = False) -> None:
+        """Raise RunError unless a new run may be created at ``path`` (absent, or a run directory the
+        toolkit wrote and ``overwrite``)."""
+        path = Path(path)
+        if path.exists() or path.is_symlink():
+            if not overwrite:
+                raise RunError(
+                    f"{path} already exists: continue it with lanro-train --resume {path}, "
+                    "choose another --out, or pass --overwrite"
+                )
+            check_replaceable(path, "run")
 
     @classmethod
     def create(cls, path: str | Path, config: dict, overwrite: bool = False) -> RunDirectory:
-        """A fresh run; refuses an existing directory unless ``overwrite``."""
+        """A fresh run; refuses an existing directory unless ``overwrite``, and then replaces only a run
+        directory. The new directory is built aside and swapped in whole."""
         run = cls(path)
-        if run.path.exists():
-            if not overwrite:
-                raise RunError(
-                    f"{run.path} already exists: continue it with lanro-train --resume {run.path}, "
-                    "choose another --out, or pass --overwrite"
-                )
-            shutil.rmtree(run.path)
-        run.path.mkdir(parents=True)
-        run._write_json(run.path / CONFIG_FILE, config)
-        (run.path / METRICS_FILE).touch()
+        cls.check_new(run.path, overwrite)
+        clean_leftovers(run.path)
+        run.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = temporary_sibling(run.path)
+        tmp.mkdir()
+        try:
+            run._write_json(tmp / CONFIG_FILE, config)
+            (tmp / METRICS_FILE).touch()
+            replace_directory(tmp, run.path)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
         return run
 
     @classmethod
     def open(cls, path: str | Path) -> RunDirectory:
-        """An existing run, for ``--resume``."""
+        """An existing run, for ``--resume`` (its configuration and checkpoint are checked)."""
         run = cls(path)
         if not (run.path / CONFIG_FILE).is_file():
             raise RunError(
                 f"{run.path} is not a run directory (no {CONFIG_FILE}): give the --out of a lanro-train run"
             )
+        clean_leftovers(run.latest)
+        run.config  # noqa: B018 - readable and an object, or a RunError now
+        if run.has_checkpoint():
+            run.progress()
         return run
 
     @property
     def config(self) -> dict:
         """The resolved configuration."""
-        return json.loads((self.path / CONFIG_FILE).read_text(encoding="utf-8"))
+        path = self.path / CONFIG_FILE
+        try:
+            config = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise RunError(f"{path} is damaged ({error}): the run cannot be resumed") from None
+        if not isinstance(config, dict) or config.get("trainer") not in ("offline", "online"):
+            raise RunError(f"{path} does not describe a lanro-train run: the run cannot be resumed")
+        return config
 
     def save_config(self, config: dict) -> None:
         """Replace the resolved configuration (``--resume --epochs N`` extends a run)."""
@@ -77,7 +117,7 @@ class RunDirectory:
 
     def has_checkpoint(self) -> bool:
         """Whether a checkpoint was written."""
-        return (self.latest / "progress.json").is_file()
+        return (self.latest / PROGRESS_FILE).is_file()
 
     def write_checkpoint(self, write: Callable[[Path], None], progress: dict) -> None:
         """Build a checkpoint with ``write(directory)`` in a temporary directory, add ``progress.json``,
@@ -85,13 +125,33 @@ class RunDirectory:
 
         def build(directory: Path) -> None:
             write(directory)
-            self._write_json(directory / "progress.json", progress)
+            files = records_of(directory, tree_files(directory))
+            self._write_json(directory / PROGRESS_FILE, sealed({**progress, "files": files}))
 
         write_directory(self.latest, build)
+        self._progress = None
 
     def progress(self) -> dict:
-        """The counters saved with the newest checkpoint."""
-        return json.loads((self.latest / "progress.json").read_text(encoding="utf-8"))
+        """The counters saved with the newest checkpoint, once the checkpoint is verified: every file
+        as it was written, the record sealed (else a RunError saying so)."""
+        if self._progress is not None:
+            return self._progress
+        path = self.latest / PROGRESS_FILE
+        damaged = f"the checkpoint {self.latest} is damaged or was modified"
+        try:
+            progress = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise RunError(f"{damaged} ({path}: {error}): start the run over with --overwrite") from None
+        if not is_sealed(progress) or not isinstance(progress.get("files"), dict):
+            raise RunError(f"{damaged} ({path} was edited): start the run over with --overwrite")
+        for name, record in progress["files"].items():
+            if not matches(self.latest, name, record):
+                raise RunError(f"{damaged} ({name} differs): start the run over with --overwrite")
+        extra = set(tree_files(self.latest, (PROGRESS_FILE,))) - set(progress["files"])
+        if extra:
+            raise RunError(f"{damaged} ({sorted(extra)[0]} was added): start the run over with --overwrite")
+        self._progress = progress
+        return progress
 
     def log(self, row: dict) -> None:
         """Append one metrics row (flushed to disk), and to TensorBoard when enabled."""
@@ -107,11 +167,22 @@ class RunDirectory:
             self._tensorboard.flush()
 
     def metrics(self) -> list[dict]:
-        """Every metrics row so far."""
+        """Every metrics row so far (a RunError names a damaged line)."""
         path = self.path / METRICS_FILE
         if not path.is_file():
             return []
-        return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+        rows = []
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                row = None
+            if not isinstance(row, dict):
+                raise RunError(f"{path}, line {number}, is not a metrics row: the file is damaged")
+            rows.append(row)
+        return rows
 
     def truncate_metrics(self, updates: int) -> None:
         """Drop rows logged after the checkpoint being resumed (they will be produced again)."""

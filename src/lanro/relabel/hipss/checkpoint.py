@@ -17,9 +17,9 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from lanro.atomic import ReplaceRefused, check_replaceable, write_directory
-from lanro.datasets.integrity import seal_of, sealed
 from lanro.env.language import Language
 from lanro.env.modes import Mode
+from lanro.file_hashes import is_sealed, sealed
 from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
 
 WEIGHTS_FILE = "model.safetensors"
@@ -133,7 +133,7 @@ def load_checkpoint(path: str | Path) -> HipssCheckpoint:
                 f"{config_path} is a version-{meta.get('format_version')} {CHECKPOINT_FORMAT} checkpoint, "
                 f"this toolkit reads version {CHECKPOINT_VERSION} (its metrics are sealed): retrain the model"
             )
-        if meta.get("seal") != seal_of(meta):
+        if not is_sealed(meta):
             raise CheckpointError(
                 f"{config_path} was edited after the model was saved (its seal does not match): its metrics "
                 "and vocabulary cannot be trusted, retrain the model or restore the file"
