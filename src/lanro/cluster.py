@@ -9,7 +9,9 @@ workers (collection output) must be on a filesystem all nodes see.
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import socket
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
@@ -17,6 +19,7 @@ from types import ModuleType
 BACKENDS = ("local", "ray")
 LOCAL_ADDRESS = "local"
 RESTARTS = 3  # times a dead actor is restarted (and its call retried) before the work fails
+CONNECT_TIMEOUT_S = 10.0  # how long an explicit address may take to answer before it counts as unreachable
 
 
 class ClusterError(RuntimeError):
@@ -38,6 +41,37 @@ def import_ray() -> ModuleType:
     return ray
 
 
+def split_address(address: str) -> tuple[str, int] | None:
+    """(host, port) of an explicit ``host:port`` or ``ray://host:port`` address, else None (auto)."""
+    text = address.removeprefix("ray://")
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit():
+        return None
+    return host.strip("[]"), int(port)
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise ClusterError at once when an explicit address does not accept connections (``ray.init``
+    would otherwise retry for minutes), or when ``ray://`` lacks Ray Client's extra."""
+    if address.startswith("ray://") and importlib.util.find_spec("grpc") is None:
+        raise ClusterError(
+            f"--address {address} uses Ray Client, which needs its extra: pip install 'ray[client]'"
+        )
+    endpoint = split_address(address)
+    if address.startswith("ray://") and endpoint is None:
+        raise ClusterError(f"--address {address}: write it as ray://HOST:PORT (Ray Client, port 10001)")
+    if endpoint is None:
+        return
+    try:
+        with socket.create_connection(endpoint, timeout=timeout):
+            pass
+    except OSError as error:
+        raise ClusterError(
+            f"no Ray cluster answers at --address {address} ({error.strerror or error}): start one with "
+            "'ray start --head' (then --address auto) or use --address local"
+        ) from None
+
+
 @contextmanager
 def ray_session(address: str | None, num_cpus: int | None = None) -> Iterator[ModuleType]:
     """Ray, initialised for the duration of the block.
@@ -54,8 +88,11 @@ def ray_session(address: str | None, num_cpus: int | None = None) -> Iterator[Mo
             if address in (None, LOCAL_ADDRESS):
                 ray.init(num_cpus=num_cpus or os.cpu_count(), runtime_env=env, **kwargs)
             else:
+                check_reachable(address)
                 ray.init(address=address, runtime_env=env, **kwargs)
-        except ConnectionError as error:
+        except (ConnectionError, RuntimeError) as error:
+            if isinstance(error, ClusterError):
+                raise
             raise ClusterError(
                 f"no Ray cluster at --address {address}: start one with 'ray start --head' "
                 f"(then --address auto) or use --address local ({error})"

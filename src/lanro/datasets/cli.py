@@ -9,9 +9,13 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+from lanro.atomic import check_separate
+from lanro.commands import LanroArgumentParser, run_command
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+
+PROG = "lanro-data"
 
 ROOT_VARIABLE = "LANRO_DATA_ROOT"
 DEFAULT_ROOT = "data"
@@ -205,6 +209,7 @@ def cmd_merge(args: argparse.Namespace) -> int:
 
     root = data_root(args.root)
     datasets = [LanroDataset(resolve(name, root)) for name in args.datasets]
+    check_separate(Path(args.out), [d.path for d in datasets])
     out = merge(datasets, args.out, overwrite=args.overwrite)
     merged = LanroDataset(out)
     print(
@@ -216,12 +221,10 @@ def cmd_merge(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    parser = argparse.ArgumentParser(
-        prog="lanro-data", description="Manage LANRO datasets in a shared data root."
-    )
+    parser = LanroArgumentParser(prog=PROG, description="Manage LANRO datasets in a shared data root.")
     root_help = f"shared data root (default ${ROOT_VARIABLE} or ./{DEFAULT_ROOT})"
     parser.add_argument("--root", help=root_help)
-    common = argparse.ArgumentParser(add_help=False)  # --root is accepted after the sub-command too
+    common = LanroArgumentParser(add_help=False)  # --root is accepted after the sub-command too
     common.add_argument("--root", default=argparse.SUPPRESS, help=root_help)
     commands = parser.add_subparsers(dest="command", required=True)
 
@@ -254,11 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-data``."""
     args = build_parser().parse_args(argv)
-    try:
-        return args.run(args)
-    except DatasetError as error:
-        print(f"lanro-data: error: {error}", file=sys.stderr)
-        return 1
+    return run_command(PROG, lambda: args.run(args), (DatasetError,), lambda: interrupted(args))
+
+
+def interrupted(args: argparse.Namespace) -> str:
+    """What a stopped sub-command left."""
+    if args.command in ("merge", "export"):
+        return f"nothing was written to {args.out}: rerun the command"
+    return "nothing was changed"
 
 
 if __name__ == "__main__":

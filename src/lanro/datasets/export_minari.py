@@ -4,6 +4,11 @@ Layout: ``<root>/<namespace>/<name>-v<N>/data/{main_data.hdf5, metadata.json}``;
 ``episode_<i>`` per episode with ``observations/{observation, instruction}`` (T + 1 rows),
 ``actions``, ``rewards``, ``terminations``, ``truncations`` (T rows) and ``infos/`` (T + 1 rows).
 No env spec is written, so loading never needs this package; spaces are stored in Minari's JSON form.
+
+The HDF5 file is built in memory and written to disk with plain file I/O: the HDF5 library crashes the
+process when its own writes hit a full disk, while a plain write fails with an error the command
+reports. The free space is checked before anything is written, and the dataset id can only name a
+directory inside the export root.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from lanro import locking
+from lanro.atomic import clean_leftovers, temporary_sibling
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
@@ -25,6 +32,7 @@ from lanro.datasets.reader import LanroDataset
 MINARI_VERSION = "0.5.4"
 OBSERVATION_BOUND = 240.0
 DATASET_ID = re.compile(r"^([\w.-]+/)*[\w.-]+-v\d+$")
+SPACE_MARGIN = 1 << 20  # bytes beyond the HDF5 file: metadata, directory entries
 
 
 def _box(shape: int, low: float, high: float, dtype: str) -> dict:
@@ -50,64 +58,98 @@ def spaces_json(dataset: LanroDataset) -> tuple[str, str]:
     return json.dumps(observation), json.dumps(_box(dataset.shapes.action, -1.0, 1.0, "float32"))
 
 
+def check_dataset_id(dataset_id: str, root: Path, name: str) -> Path:
+    """The directory of Minari id ``dataset_id`` under ``root``; a DatasetError for an id that is not
+    ``namespace/name-v<version>`` or that would lead outside ``root``."""
+    parts = dataset_id.split("/")
+    if not DATASET_ID.match(dataset_id) or any(
+        part in ("", ".", "..") or part.startswith(".") for part in parts
+    ):
+        raise DatasetError(
+            f"minari dataset id {dataset_id!r} must be 'namespace/name-v<version>' (letters, digits, '.', "
+            f"'-', '_'; no '..'), e.g. 'lanro/{name}-v0'"
+        )
+    target = root / dataset_id
+    if root.resolve() not in target.resolve().parents:
+        raise DatasetError(f"minari dataset id {dataset_id!r} leads outside --out {root}: choose another id")
+    return target
+
+
+def hdf5_image(dataset: LanroDataset) -> bytes:
+    """The bytes of Minari's ``main_data.hdf5`` for ``dataset``, built in memory."""
+    columns = dataset.transitions()
+    hindsight = dataset.column(s.HINDSIGHT)
+    wrong = dataset.column(s.WRONG_CONTACT)
+    bounds = dataset.episode_bounds
+    with h5py.File(
+        f"in-memory-{uuid.uuid4().hex}.hdf5", "w", driver="core", backing_store=False, track_order=True
+    ) as handle:
+        for index in range(dataset.num_episodes):
+            start, stop = bounds[index], bounds[index + 1]
+            steps = stop - start
+            group = handle.create_group(f"episode_{index}")
+            group.attrs["id"] = np.int64(index)
+            group.attrs["total_steps"] = np.int64(steps)
+            group.attrs["seed"] = np.int64(dataset.episodes["seed"][index])
+            rewards = columns["reward"][start:stop].astype(np.float64)
+            group.attrs.update(
+                {
+                    "rewards_sum": rewards.sum(),
+                    "rewards_mean": rewards.mean(),
+                    "rewards_std": rewards.std(),
+                    "rewards_min": rewards.min(),
+                    "rewards_max": rewards.max(),
+                }
+            )
+            observations = group.create_group("observations")
+            states = np.concatenate([columns["state"][start:stop], columns["next_state"][stop - 1 : stop]])
+            observations.create_dataset("observation", data=states)
+            instruction = columns["instruction"][start:stop]
+            observations.create_dataset("instruction", data=np.concatenate([instruction, instruction[-1:]]))
+            group.create_dataset("actions", data=columns["action"][start:stop])
+            group.create_dataset("rewards", data=rewards)
+            group.create_dataset("terminations", data=columns["terminated"][start:stop])
+            group.create_dataset("truncations", data=columns["truncated"][start:stop])
+            infos = group.create_group("infos")
+            for name, values in (
+                ("is_success", columns["success"]),
+                ("wrong_object_contact", wrong),
+                ("hindsight", hindsight),
+            ):
+                infos.create_dataset(name, data=np.concatenate([[False], values[start:stop]]))
+        handle.flush()
+        return handle.id.get_file_image()
+
+
 def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> Path:
     """Write ``dataset`` as Minari dataset ``dataset_id`` under ``root``; return the dataset directory."""
-    if not DATASET_ID.match(dataset_id):
-        raise DatasetError(
-            f"minari dataset id {dataset_id!r} must be 'namespace/name-v<version>', "
-            f"e.g. 'lanro/{dataset.name}-v0'"
-        )
     root = Path(root)
-    target = root / dataset_id
+    target = check_dataset_id(dataset_id, root, dataset.name)
+    with locking.exclusive(target, "a Minari export"):
+        clean_leftovers(target)
+        return _export(dataset, root, target, dataset_id)
+
+
+def _export(dataset: LanroDataset, root: Path, target: Path, dataset_id: str) -> Path:
     if target.exists():
         raise DatasetError(
             f"{target} already exists: Minari datasets are never overwritten, choose another id"
         )
-    tmp = root / f".{target.name}.exporting-{uuid.uuid4().hex[:8]}"
+    image = hdf5_image(dataset)
+    root.mkdir(parents=True, exist_ok=True)
+    free, needed = shutil.disk_usage(root).free, len(image) + SPACE_MARGIN
+    if free < needed:
+        raise DatasetError(
+            f"{root} has {free / 1e6:.1f} MB free, the export needs {needed / 1e6:.1f} MB: "
+            "free some disk space or choose another --out"
+        )
+    tmp = temporary_sibling(target)
     (tmp / "data").mkdir(parents=True)
     try:
-        columns = dataset.transitions()
-        hindsight = dataset.column(s.HINDSIGHT)
-        wrong = dataset.column(s.WRONG_CONTACT)
-        bounds = dataset.episode_bounds
-        with h5py.File(tmp / "data" / "main_data.hdf5", "w", track_order=True) as handle:
-            for index in range(dataset.num_episodes):
-                start, stop = bounds[index], bounds[index + 1]
-                steps = stop - start
-                group = handle.create_group(f"episode_{index}")
-                group.attrs["id"] = np.int64(index)
-                group.attrs["total_steps"] = np.int64(steps)
-                group.attrs["seed"] = np.int64(dataset.episodes["seed"][index])
-                rewards = columns["reward"][start:stop].astype(np.float64)
-                group.attrs.update(
-                    {
-                        "rewards_sum": rewards.sum(),
-                        "rewards_mean": rewards.mean(),
-                        "rewards_std": rewards.std(),
-                        "rewards_min": rewards.min(),
-                        "rewards_max": rewards.max(),
-                    }
-                )
-                observations = group.create_group("observations")
-                states = np.concatenate(
-                    [columns["state"][start:stop], columns["next_state"][stop - 1 : stop]]
-                )
-                observations.create_dataset("observation", data=states)
-                instruction = columns["instruction"][start:stop]
-                observations.create_dataset(
-                    "instruction", data=np.concatenate([instruction, instruction[-1:]])
-                )
-                group.create_dataset("actions", data=columns["action"][start:stop])
-                group.create_dataset("rewards", data=rewards)
-                group.create_dataset("terminations", data=columns["terminated"][start:stop])
-                group.create_dataset("truncations", data=columns["truncated"][start:stop])
-                infos = group.create_group("infos")
-                for name, values in (
-                    ("is_success", columns["success"]),
-                    ("wrong_object_contact", wrong),
-                    ("hindsight", hindsight),
-                ):
-                    infos.create_dataset(name, data=np.concatenate([[False], values[start:stop]]))
+        with open(tmp / "data" / "main_data.hdf5", "wb") as handle:
+            handle.write(image)
+            handle.flush()
+            os.fsync(handle.fileno())
         observation_space, action_space = spaces_json(dataset)
         metadata = {
             "total_episodes": dataset.num_episodes,

@@ -7,20 +7,32 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from lanro.cluster import BACKENDS
+from lanro.cluster import BACKENDS, ClusterError
+from lanro.commands import (
+    LanroArgumentParser,
+    UserError,
+    given_options,
+    int_at_least,
+    int_in,
+    positive_int,
+    refuse_options,
+    run_command,
+    seed_value,
+)
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+from lanro.env.modes import Mode
+from lanro.env.reach import MAX_OBJECTS
 from lanro.eval.compare import group, load_curve, markdown_table, plot
 from lanro.eval.hipss_eval import evaluate_hipss
 from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
 from lanro.relabel.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.hipss.metrics import format_metrics
 from lanro.relabel.hipss.training import torch_threads
-from lanro.train.checkpoint import load_agent
+from lanro.train.checkpoint import AgentCheckpointError, load_agent
 from lanro.train.run_dir import RunError
 
 PROG = "lanro-eval"
@@ -28,7 +40,7 @@ PROG = "lanro-eval"
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``lanro-eval``."""
-    parser = argparse.ArgumentParser(
+    parser = LanroArgumentParser(
         prog=PROG,
         description="Evaluate a trained LCSAC policy in the environment, or a HIPSS model on a dataset.",
         epilog="examples:\n"
@@ -45,17 +57,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--plot", help="with --compare: write the curves to this PNG")
     parser.add_argument("--dataset", help="with --hipss: dataset (path or name under --root)")
-    parser.add_argument("--mode", help="with --policy: instruction mode (default: the one it was trained in)")
-    parser.add_argument("--episodes", type=int, default=200, help="with --policy: evaluation episodes")
-    parser.add_argument("--num-objects", type=int, default=2)
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed set (disjoint from training)")
     parser.add_argument(
-        "--video", type=int, default=0, metavar="N", help="with --policy: render N episodes to MP4"
+        "--mode",
+        choices=[m.value for m in Mode],
+        help="with --policy: instruction mode (default: the one it was trained in)",
+    )
+    parser.add_argument(
+        "--episodes", type=positive_int, default=200, help="with --policy: evaluation episodes"
+    )
+    parser.add_argument("--num-objects", type=int_in(1, MAX_OBJECTS), default=2)
+    parser.add_argument(
+        "--seed", type=seed_value, default=0, help="evaluation seed set (disjoint from training)"
+    )
+    parser.add_argument(
+        "--video",
+        type=int_at_least(0),
+        default=0,
+        metavar="N",
+        help="with --policy: render N episodes to MP4",
     )
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     parser.add_argument("--out", help="eval directory to write summary.json into")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -66,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
     )
     parser.add_argument(
-        "--workers", type=int, help="with --backend ray: actors (default: one per cluster CPU)"
+        "--workers", type=positive_int, help="with --backend ray: actors (default: one per cluster CPU)"
     )
     return parser
 
@@ -112,66 +136,70 @@ def print_policy_table(report: dict) -> None:
 
 def compare(args: argparse.Namespace) -> int:
     """``--compare``: the markdown table, and the PNG with ``--plot``."""
-    try:
-        groups = group([load_curve(path) for path in args.compare])
-        print(markdown_table(groups))
-        if args.plot:
-            print(f"curves written to {plot(groups, Path(args.plot))}")
-    except RunError as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 1
+    groups = group([load_curve(path) for path in args.compare])
+    print(markdown_table(groups))
+    if args.plot:
+        print(f"curves written to {plot(groups, Path(args.plot))}")
     return 0
+
+
+POLICY_ONLY = ("mode", "episodes", "num_objects", "seed", "video", "backend", "address", "workers")
+
+
+def check_options(args: argparse.Namespace, given: set[str]) -> None:
+    """Refuse options that do not apply to what is evaluated."""
+    if not args.policy:
+        refuse_options(given, POLICY_ONLY, "without --policy")
+    if not args.hipss:
+        refuse_options(given, ("dataset", "root"), "without --hipss")
+    if not args.compare:
+        refuse_options(given, ("plot",), "without --compare")
+    else:
+        refuse_options(given, ("out", "json", "threads"), "to --compare")
+    if args.hipss and not args.dataset:
+        raise UserError("--hipss needs --dataset DATA", 2)
+    if args.backend != "ray":
+        refuse_options(given, ("address", "workers"), "without --backend ray")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-eval``."""
-    args = build_parser().parse_args(argv)
-    if args.threads < 1 or args.episodes < 1:
-        print(f"{PROG}: error: --threads and --episodes must be at least 1", file=sys.stderr)
-        return 2
-    if args.hipss and not args.dataset:
-        print(f"{PROG}: error: --hipss needs --dataset DATA", file=sys.stderr)
-        return 2
-    if args.workers is not None and args.workers < 1:
-        print(f"{PROG}: error: --workers must be at least 1", file=sys.stderr)
-        return 2
-    if (args.address or args.workers) and args.backend != "ray":
-        print(f"{PROG}: error: --address and --workers need --backend ray", file=sys.stderr)
-        return 2
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    given = given_options(parser, argv)
+    return run_command(
+        PROG,
+        lambda: _main(args, given),
+        (DatasetError, CheckpointError, AgentCheckpointError, RunError, ClusterError),
+        lambda: "nothing was written: rerun the command",
+    )
+
+
+def _main(args: argparse.Namespace, given: set[str]) -> int:
+    check_options(args, given)
     if args.compare:
         return compare(args)
-    try:
-        with torch_threads(args.threads):
-            if args.policy:
-                mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
-                report = evaluate_policy(
-                    args.policy,
-                    mode,
-                    args.episodes,
-                    args.num_objects,
-                    args.seed,
-                    videos=args.video,
-                    video_dir=Path(args.out or "evals/latest") / "videos",
-                    backend=args.backend,
-                    address=args.address,
-                    workers=args.workers,
-                )
-            else:
-                checkpoint = load_checkpoint(args.hipss)
-                dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
-                report = evaluate_hipss(checkpoint, dataset)
-    except ValueError as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 2 if type(error) is ValueError else 1
-    except (DatasetError, CheckpointError, RuntimeError) as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 1
+    with torch_threads(args.threads):
+        if args.policy:
+            mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
+            report = evaluate_policy(
+                args.policy,
+                mode,
+                args.episodes,
+                args.num_objects,
+                args.seed,
+                videos=args.video,
+                video_dir=Path(args.out or "evals/latest") / "videos",
+                backend=args.backend,
+                address=args.address,
+                workers=args.workers,
+            )
+        else:
+            checkpoint = load_checkpoint(args.hipss)
+            dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
+            report = evaluate_hipss(checkpoint, dataset)
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = out / ".summary.json.tmp"
-        tmp.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-        tmp.replace(out / "summary.json")
+        write_summary(Path(args.out), report)
     if args.json:
         print(json.dumps(report, indent=2))
     elif args.policy:
@@ -181,6 +209,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.out:
             print(f"  summary written to {Path(args.out) / 'summary.json'}")
     return 0
+
+
+def write_summary(out: Path, report: dict) -> None:
+    """``out/summary.json``, written atomically (the directory is created if needed)."""
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / ".summary.json.tmp"
+    try:
+        tmp.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        tmp.replace(out / "summary.json")
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 if __name__ == "__main__":
