@@ -99,6 +99,15 @@ def clean_leftovers(target: Path) -> list[Path]:
     return removed
 
 
+def write_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` and flush it to disk; a full disk is an ``OSError`` naming ``path``
+    (libraries that write files themselves report it in their own ways)."""
+    with open(path, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
 def write_directory(target: str | Path, write: Callable[[Path], None]) -> Path:
     """Call ``write(tmp)`` on a fresh temporary directory next to ``target``, then move it into place;
     on any error the temporary directory is removed and ``target`` is left as it was."""

@@ -346,13 +346,16 @@ def _collect(
     address: str | None,
 ) -> Summary:
     start = time.perf_counter()
-    work, shard_size = prepare(out, config, resume, overwrite)
+    work = partial_dir(out)
+    existed = work.exists() or work.is_symlink()
     try:
+        work, shard_size = prepare(out, config, resume, overwrite)
         return _collect_into(
             config, out, work, shard_size, workers, overwrite, progress, backend, address, start
         )
     except BaseException:
-        if not any((work / "shards").glob("*.npz")):  # nothing worth resuming: leave nothing behind
+        ours = work.is_dir() and not work.is_symlink() and (not existed or (work / STATE_FILE).is_file())
+        if ours and not any((work / "shards").glob("*.npz")):  # nothing worth resuming: leave nothing
             shutil.rmtree(work, ignore_errors=True)
         raise
 

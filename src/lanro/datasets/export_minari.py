@@ -13,6 +13,7 @@ directory inside the export root.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -125,18 +126,28 @@ def export_minari(dataset: LanroDataset, root: str | Path, dataset_id: str) -> P
     """Write ``dataset`` as Minari dataset ``dataset_id`` under ``root``; return the dataset directory."""
     root = Path(root)
     target = check_dataset_id(dataset_id, root, dataset.name)
-    with locking.exclusive(target, "a Minari export"):
-        clean_leftovers(target)
-        return _export(dataset, root, target, dataset_id)
-
-
-def _export(dataset: LanroDataset, root: Path, target: Path, dataset_id: str) -> Path:
     if target.exists():
         raise DatasetError(
             f"{target} already exists: Minari datasets are never overwritten, choose another id"
         )
-    image = hdf5_image(dataset)
-    root.mkdir(parents=True, exist_ok=True)
+    image = hdf5_image(dataset)  # reads (and so verifies) the whole dataset before anything is created
+    created = [folder for folder in (target.parent, *target.parent.parents) if not folder.exists()]
+    try:
+        with locking.exclusive(target, "a Minari export"):
+            clean_leftovers(target)
+            return _export(dataset, root, target, dataset_id, image)
+    except BaseException:
+        for folder in created:  # deepest first: the folders this export made, if still empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+
+
+def _export(dataset: LanroDataset, root: Path, target: Path, dataset_id: str, image: bytes) -> Path:
+    if target.exists():
+        raise DatasetError(
+            f"{target} already exists: Minari datasets are never overwritten, choose another id"
+        )
     free, needed = shutil.disk_usage(root).free, len(image) + SPACE_MARGIN
     if free < needed:
         raise DatasetError(

@@ -119,8 +119,8 @@ class DatasetWriter:
         self._lock = ExitStack()
         self._lock.enter_context(locking.exclusive(self.out, "a dataset"))
         try:
+            clean_leftovers(self.out)  # first: it may restore a dataset a killed replacement moved aside
             self._check_target()
-            clean_leftovers(self.out)
             self.tmp = temporary_sibling(self.out)
             self.tmp.mkdir()
         except BaseException:

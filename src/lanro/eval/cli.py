@@ -212,14 +212,19 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
 
 
 def write_summary(out: Path, report: dict) -> None:
-    """``out/summary.json``, written atomically (the directory is created if needed)."""
+    """``out/summary.json``, written atomically (the directory is created if needed, and removed again
+    if the write fails)."""
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / ".summary.json.tmp"
     try:
         tmp.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         tmp.replace(out / "summary.json")
-    finally:
+    except BaseException:
         tmp.unlink(missing_ok=True)
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
 
 
 if __name__ == "__main__":

@@ -30,10 +30,13 @@ def policy_eval_seed(seed: int, index: int) -> int:
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
-    """A run directory (its latest checkpoint) or a checkpoint directory."""
+    """A run directory (its latest checkpoint, verified against its manifest) or a checkpoint
+    directory."""
     path = Path(path)
     if (path / "config.json").is_file() and RunDirectory(path).has_checkpoint():
-        return RunDirectory(path).agent_path
+        run = RunDirectory(path)
+        run.progress()  # every file of the checkpoint as it was written, or a RunError
+        return run.agent_path
     return path
 
 

@@ -13,9 +13,9 @@ from dataclasses import asdict
 from pathlib import Path
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
-from lanro.atomic import write_directory
+from lanro.atomic import write_directory, write_file
 from lanro.file_hashes import is_sealed, sealed
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 
@@ -70,7 +70,7 @@ def save_agent(agent: LcsacAgent, path: str | Path, meta: dict) -> str:
     payload = sealed(payload)
 
     def write(directory: Path) -> None:
-        save_file(tensors, str(directory / WEIGHTS_FILE))
+        write_file(directory / WEIGHTS_FILE, save(tensors))
         (directory / CONFIG_FILE).write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
 
     write_directory(path, write)

@@ -333,6 +333,7 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
         out = Path(args.resume)
         with locking.exclusive(out, "a training run"):
             run = RunDirectory.open(out)
+            run.prepare_resume()
             state["run"] = run
             config = resumed_config(args, run)
             if isinstance(config, OnlineConfig) and config.record:
@@ -344,7 +345,6 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
     if isinstance(config, OnlineConfig):
         check_record(config.record, inputs, out, args.overwrite)
     with locking.exclusive(out, "a training run"):
-        RunDirectory.check_new(out, args.overwrite)
         run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite)
         state["run"] = run
         try:
@@ -397,8 +397,10 @@ def train(args: argparse.Namespace, run: RunDirectory, config, resume: bool) -> 
         else:
             last = run_online(args, run, config, resume)
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
-        if isinstance(error, ClusterError) or not run.has_checkpoint():
+        if isinstance(error, ClusterError):
             raise
+        if not run.has_checkpoint():
+            raise UserError(f"{error}; no checkpoint was written: rerun the command") from None
         raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
     interval = last.get("eval_success_ci95")
     spread = f" (95 % interval {interval[0]:.2f}-{interval[1]:.2f})" if interval else ""

@@ -61,8 +61,8 @@ class RunDirectory:
         """A fresh run; refuses an existing directory unless ``overwrite``, and then replaces only a run
         directory. The new directory is built aside and swapped in whole."""
         run = cls(path)
+        clean_leftovers(run.path)  # first: it may restore a run a killed replacement moved aside
         cls.check_new(run.path, overwrite)
-        clean_leftovers(run.path)
         run.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = temporary_sibling(run.path)
         tmp.mkdir()
@@ -77,17 +77,21 @@ class RunDirectory:
 
     @classmethod
     def open(cls, path: str | Path) -> RunDirectory:
-        """An existing run, for ``--resume`` (its configuration and checkpoint are checked)."""
+        """An existing run, read-only (its configuration is checked)."""
         run = cls(path)
         if not (run.path / CONFIG_FILE).is_file():
             raise RunError(
                 f"{run.path} is not a run directory (no {CONFIG_FILE}): give the --out of a lanro-train run"
             )
-        clean_leftovers(run.latest)
         run.config  # noqa: B018 - readable and an object, or a RunError now
-        if run.has_checkpoint():
-            run.progress()
         return run
+
+    def prepare_resume(self) -> None:
+        """Before continuing the run (its lock held): remove what a killed checkpoint write left, and
+        verify the newest checkpoint."""
+        clean_leftovers(self.latest)
+        if self.has_checkpoint():
+            self.progress()
 
     @property
     def config(self) -> dict:
@@ -154,11 +158,19 @@ class RunDirectory:
         return progress
 
     def log(self, row: dict) -> None:
-        """Append one metrics row (flushed to disk), and to TensorBoard when enabled."""
-        with open(self.path / METRICS_FILE, "a", encoding="utf-8") as handle:
-            handle.write(json.dumps(row) + "\n")
-            handle.flush()
-            os.fsync(handle.fileno())
+        """Append one metrics row (flushed to disk), and to TensorBoard when enabled; a failed write
+        (full disk) leaves the file as it was."""
+        path = self.path / METRICS_FILE
+        size = path.stat().st_size if path.exists() else 0
+        try:
+            with open(path, "a", encoding="utf-8") as handle:
+                handle.write(json.dumps(row) + "\n")
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError:
+            with open(path, "r+b") as handle:
+                handle.truncate(size)
+            raise
         if self._tensorboard is not None:
             step = int(row.get("env_steps") or row.get("updates") or 0)
             for key, value in row.items():
@@ -188,8 +200,11 @@ class RunDirectory:
         """Drop rows logged after the checkpoint being resumed (they will be produced again)."""
         rows = [row for row in self.metrics() if row.get("updates", 0) <= updates]
         tmp = self.path / (METRICS_FILE + ".tmp")
-        tmp.write_text("".join(json.dumps(row) + "\n" for row in rows), encoding="utf-8")
-        os.replace(tmp, self.path / METRICS_FILE)
+        try:
+            tmp.write_text("".join(json.dumps(row) + "\n" for row in rows), encoding="utf-8")
+            os.replace(tmp, self.path / METRICS_FILE)
+        finally:
+            tmp.unlink(missing_ok=True)
 
     def enable_tensorboard(self) -> None:
         """Also write TensorBoard event files (needs the ``tensorboard`` package)."""
@@ -202,5 +217,8 @@ class RunDirectory:
     @staticmethod
     def _write_json(path: Path, payload: dict) -> None:
         tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
+        try:
+            tmp.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
-from lanro.atomic import ReplaceRefused, check_replaceable, write_directory
+from lanro.atomic import ReplaceRefused, check_replaceable, write_directory, write_file
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.file_hashes import is_sealed, sealed
@@ -108,7 +108,7 @@ def save_checkpoint(
     meta = sealed(meta)
 
     def write(directory: Path) -> None:
-        save_file(state, str(directory / WEIGHTS_FILE))
+        write_file(directory / WEIGHTS_FILE, save(state))
         (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
 
     write_directory(path, write)
