@@ -39,8 +39,10 @@ def writers(work: Path, out: Path) -> dict[str, tuple[str, list]]:
         "relabel": ("relabel", ["--with", "heir", "--in", work / "def-small", "--out", out]),
         "hipss-save": (
             "relabel",
-            ["--with", "hipss", "--in", work / "def-expert", "--out", out, "--epochs", "2"]
-            + ["--save-model", out.parent / "model", "--force"],
+            [
+                *["--with", "hipss", "--in", work / "def-expert", "--out", out, "--epochs", "2"],
+                *["--save-model", out.parent / "model", "--force"],
+            ],
         ),
         "merge": ("data", ["merge", work / "def-small", work / "def-other", "--out", out]),
         "export": ("data", ["export", work / "def-small", "--out", out]),
