@@ -1,66 +1,67 @@
-"""What verifying a dataset on every read costs: each command that reads a dataset, with and without
-the checks, on a large dataset.
+"""What verifying a dataset on every read costs: each command that reads a dataset, run as a user runs
+it, with the checks and without them, on a large dataset.
 
     .venv/bin/python benchmarks/verify_cost.py [--frames 500000] [--rounds 5] [--work-dir bench-data]
 
 The dataset is the tiled ColorShape dataset of ``benchmarks/relabel_speed.py`` (``--frames`` frames,
-reused when present). Each round runs, in alternating order, every measured command once as it ships
-(metadata checks on opening, every data file hashed before its frames are used) and once with the data
-files' hashing switched off (the peer: the same command trusting its input). Measured, in-process, as
-the commands do it:
-  - ``info``: open, summary over every episode (what ``lanro-data info`` prints);
-  - ``relabel``: HEIR relabelling into a new dataset (``lanro-relabel --with heir``);
-  - ``train-load``: opening the dataset and building the offline trainer's transition arrays (what
-    ``lanro-train --offline`` does before its first update; the updates themselves take far longer).
-Prints, per command, the median time with and without hashing over the rounds, and the median of the
-per-round ratios with its range (target: at most 1.10).
+reused when present). Each round runs every command twice, in alternating order, each in a fresh
+process: as it ships (metadata checks on opening, every data file hashed, in a second thread while it
+is decoded, before its frames are used) and with the data files' hashing switched off (the peer: the
+same command trusting its input). The commands:
+  - ``info``: ``lanro-data info``;
+  - ``relabel``: ``lanro-relabel --with heir`` into a new dataset;
+  - ``export``: ``lanro-data export`` to Minari;
+  - ``train``: ``lanro-train --offline`` for a single update and one evaluation episode (the shortest
+    training run, where reading the data is the largest share; real runs take minutes to hours).
+Prints, per command, the median wall time with and without hashing, and the median of the per-round
+ratios with its range (target: at most 1.10).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
+import subprocess
+import sys
 import time
-from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 
-from lanro.datasets.cli import summary
-from lanro.datasets.reader import LanroDataset
-from lanro.relabel.hindsight import RelabelConfig
-from lanro.relabel.pipeline import relabel_dataset
-from lanro.train.dataset_source import DatasetSource
 from relabel_speed import tiled_dataset
 
-
-@contextmanager
-def hashing(enabled: bool):
-    """The data files' hashing as shipped, or switched off (the peer)."""
-    original = LanroDataset.verify_files
-    if not enabled:
-        LanroDataset.verify_files = lambda self: None
-    try:
-        yield
-    finally:
-        LanroDataset.verify_files = original
+TRUSTING = """
+from lanro.datasets.reader import LanroDataset
+read = LanroDataset._read_table
+LanroDataset.verify_files = lambda self: None
+LanroDataset._read_table = lambda self, verify=False: read(self, False)
+"""
 
 
-def commands(path: Path, work: Path) -> dict[str, Callable[[], None]]:
-    """The measured commands, each reading the dataset at ``path`` from scratch."""
+def command_lines(dataset: Path, work: Path) -> dict[str, tuple[str, list[str]]]:
+    """Each measured command as (module with ``main``, arguments)."""
+    train = ["--offline", "--dataset", str(dataset), "--steps", "1", "--eval-every", "1"]
+    train += ["--eval-episodes", "1", "--threads", "1", "--out", str(work / "verify-run"), "--overwrite"]
     return {
-        "info": lambda: summary(LanroDataset(path)),
-        "relabel": lambda: relabel_dataset(
-            LanroDataset(path), work / "verify-heir", "heir", RelabelConfig(), overwrite=True
+        "info": ("lanro.datasets.cli", ["info", str(dataset)]),
+        "relabel": (
+            "lanro.relabel.cli",
+            ["--with", "heir", "--in", str(dataset), "--out", str(work / "verify-heir"), "--overwrite"],
         ),
-        "train-load": lambda: DatasetSource([LanroDataset(path)]),
+        "export": ("lanro.datasets.cli", ["export", str(dataset), "--out", str(work / "verify-minari")]),
+        "train": ("lanro.train.cli", train),
     }
 
 
-def timed(call: Callable[[], None]) -> float:
-    """Seconds one call takes."""
+def run(module: str, argv: list[str], verified: bool, work: Path) -> float:
+    """Wall seconds of one command in a fresh process."""
+    shutil.rmtree(work / "verify-minari", ignore_errors=True)
+    code = (TRUSTING if not verified else "") + (
+        f"import sys\nfrom {module} import main\nsys.exit(main({argv!r}))\n"
+    )
+    env = {**os.environ, "LANRO_NO_PROGRESS": "1"}
     start = time.perf_counter()
-    call()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
 
 
@@ -77,24 +78,23 @@ def main() -> None:
     dataset = tiled_dataset(args.work_dir, args.frames)
     size = sum(f.stat().st_size for f in dataset.data_files) / 1e6
     print(f"input: {dataset.num_frames:,} frames in {len(dataset.data_files)} data files ({size:.0f} MB)")
-    measured = commands(dataset.path, args.work_dir)
+    measured = command_lines(dataset.path, args.work_dir)
     times: dict[str, dict[bool, list[float]]] = {name: {True: [], False: []} for name in measured}
-    for call in measured.values():  # warm the page cache once
-        with hashing(True):
-            call()
+    for module, argv in measured.values():  # warm the page cache once
+        run(module, argv, True, args.work_dir)
     for round_index in range(args.rounds):
-        for name, call in measured.items():
+        for name, (module, argv) in measured.items():
             order = (True, False) if round_index % 2 == 0 else (False, True)
-            for enabled in order:
-                with hashing(enabled):
-                    times[name][enabled].append(timed(call))
-    shutil.rmtree(args.work_dir / "verify-heir", ignore_errors=True)
-    print(f"{'command':<11} {'verified (s)':>12} {'trusting (s)':>12} {'ratio, median (range)':>24}")
+            for verified in order:
+                times[name][verified].append(run(module, argv, verified, args.work_dir))
+    for name in ("verify-heir", "verify-run", "verify-minari"):
+        shutil.rmtree(args.work_dir / name, ignore_errors=True)
+    print(f"{'command':<9} {'verified (s)':>12} {'trusting (s)':>12}   ratio, median of rounds (range)")
     for name, pair in times.items():
         ratios = [a / b for a, b in zip(pair[True], pair[False], strict=True)]
         print(
-            f"{name:<11} {statistics.median(pair[True]):>12.2f} {statistics.median(pair[False]):>12.2f} "
-            f"{statistics.median(ratios):>10.3f} ({min(ratios):.3f}-{max(ratios):.3f})"
+            f"{name:<9} {statistics.median(pair[True]):>12.2f} {statistics.median(pair[False]):>12.2f}   "
+            f"{statistics.median(ratios):.3f} ({min(ratios):.3f}-{max(ratios):.3f})"
         )
     print("target: ratio at most 1.10")
 

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
+import threading
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 WRITING, REPLACED = "writing", "replaced"
@@ -69,19 +72,38 @@ def check_separate(output: Path, inputs: list[Path], option: str = "--out") -> N
             )
 
 
+@contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back for the block (they are delivered right after it), so that a pair
+    of renames is never split by an interrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def replace_directory(tmp: Path, target: Path) -> None:
-    """Move the finished directory ``tmp`` to ``target``, replacing what is there."""
-    if target.exists():
-        trash = temporary_sibling(target, REPLACED)
-        os.replace(target, trash)
+    """Move the finished directory ``tmp`` to ``target``, replacing what is there; at every moment
+    either the old or the new directory is at ``target`` (or, after a kill, the old one sits aside
+    and :func:`clean_leftovers` puts it back)."""
+    if not target.exists():
+        os.replace(tmp, target)
+        return
+    trash = temporary_sibling(target, REPLACED)
+    with signals_deferred():
         try:
+            os.replace(target, trash)
             os.replace(tmp, target)
         except BaseException:
-            os.replace(trash, target)  # put the old one back
+            if trash.exists() and not target.exists():
+                os.replace(trash, target)  # put the old one back
             raise
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.replace(tmp, target)
+    shutil.rmtree(trash, ignore_errors=True)
 
 
 def clean_leftovers(target: Path) -> list[Path]:

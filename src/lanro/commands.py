@@ -3,7 +3,8 @@ time, a parser whose errors are one line, the options a user actually typed, and
 user errors, operating-system faults and Ctrl-C into a one-line message and an exit code.
 
 Exit codes: 0 success, 1 a problem with data, files or the system (the message names the path and the
-fix), 2 a bad argument, 3 a quality gate not passed (HIPSS), 130 interrupted.
+fix), 2 a bad argument, 3 a quality gate not passed (HIPSS), 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM, handled like Ctrl-C).
 """
 
 from __future__ import annotations
@@ -11,13 +12,37 @@ from __future__ import annotations
 import argparse
 import errno
 import math
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 from lanro.atomic import ReplaceRefused
 from lanro.locking import Busy
 
-EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED = 1, 2, 3, 130
+EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 3, 130, 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the command stops cleanly, keeping what can be resumed."""
+
+
+@contextmanager
+def terminate_like_interrupt() -> Iterator[None]:
+    """While the block runs (in the main thread), SIGTERM raises :class:`Terminated`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class UserError(Exception):
@@ -167,16 +192,20 @@ def run_command(
 
     ``user_errors`` are the command's own error types (exit 1); :class:`UserError` carries its code;
     a plain ``ValueError`` is a bad argument (exit 2); ``OSError`` names its path (exit 1);
-    Ctrl-C prints ``on_interrupt()`` (what was kept and how to continue) and exits 130.
+    Ctrl-C prints ``on_interrupt()`` (what was kept and how to continue) and exits 130; SIGTERM does the
+    same and exits 143.
     """
     try:
-        return body()
+        with terminate_like_interrupt():
+            return body()
     except UserError as error:
         return fail(prog, str(error), error.code)
     except (Busy, ReplaceRefused) as error:
         return fail(prog, str(error), EXIT_ERROR)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         note = on_interrupt() if on_interrupt is not None else "nothing was written"
+        if isinstance(stop, Terminated):
+            return fail(prog, f"terminated; {note}", EXIT_TERMINATED, label="")
         return fail(prog, f"interrupted; {note}", EXIT_INTERRUPTED, label="")
     except user_errors as error:
         return fail(prog, str(error), EXIT_ERROR)

@@ -11,7 +11,8 @@ from typing import Any
 
 
 def serve(tasks: mp.Queue, results: mp.Queue, parent: int, handle: Callable[[Any], None]) -> None:
-    """Call ``handle(task)`` for each task; on an exception put ``("error", repr)`` and re-raise.
+    """Call ``handle(task)`` for each task; on an exception put ``("error", repr)`` (for an ``OSError``
+    ``("oserror", (errno, strerror, filename))``, so the parent can name the path) and re-raise.
 
     A worker orphaned by a killed parent stops within a second, and does not wait at exit for queued
     results to be flushed (nobody will read them, and a full pipe would block it forever).
@@ -26,7 +27,10 @@ def serve(tasks: mp.Queue, results: mp.Queue, parent: int, handle: Callable[[Any
                 break
             handle(task)
     except BaseException as error:
-        results.put(("error", repr(error)))
+        if isinstance(error, OSError):
+            results.put(("oserror", (error.errno, error.strerror, error.filename)))
+        else:
+            results.put(("error", repr(error)))
         raise
     finally:
         if os.getppid() != parent:

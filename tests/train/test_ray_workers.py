@@ -51,4 +51,4 @@ def test_policy_evaluation_on_ray_equals_local(ray_local, local_run, tmp_path):
 
 def test_ray_options_need_the_ray_backend(local_run, capsys):
     assert evaluate(["--policy", str(local_run), "--workers", "2"]) == 2
-    assert "need --backend ray" in capsys.readouterr().err
+    assert "--workers does not apply without --backend ray" in capsys.readouterr().err

@@ -216,6 +216,8 @@ def run_shards(
             elif kind == "shard":
                 remaining -= 1
                 on_shard(a)
+            elif kind == "oserror":  # a worker could not save its shard: the full disk, named
+                raise OSError(*a)
             else:
                 raise RuntimeError(f"a collection worker failed: {a}")
     finally:

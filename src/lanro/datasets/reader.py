@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from pathlib import Path
 
@@ -274,11 +275,28 @@ class LanroDataset:
 
     @cached_property
     def _table(self) -> pa.Table:
-        self.verify_files()
-        return self._read_table()
+        if not self.hashed:
+            self.verify_files()
+            return self._read_table()
+        return self._read_table(verify=True)
 
-    def _read_table(self) -> pa.Table:
-        tables = [_read_parquet(file) for file in self.data_files]
+    def _read_table(self, verify: bool = False) -> pa.Table:
+        """The data files as one table; with ``verify``, each file is hashed in a second thread while
+        it is decoded (both release the GIL) and the table is returned only once every hash matched."""
+        files = self.meta.get(integrity.FILES_KEY, {})
+        tables = []
+        with ThreadPoolExecutor(max_workers=1) as hasher:
+            for file in self.data_files:
+                name = file.relative_to(self.path).as_posix()
+                pending = None
+                if verify and name not in self._verified:
+                    pending = hasher.submit(integrity.check_file, self.path, name, files[name])
+                try:
+                    tables.append(_read_parquet(file))
+                finally:
+                    if pending is not None:
+                        pending.result()  # a DatasetError here wins over what was decoded
+                        self._verified.add(name)
         return pa.concat_tables(tables) if len(tables) > 1 else tables[0]
 
     def verify_files(self) -> None:

@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def interrupted() -> str:
         run = state["run"]
-        if run is not None and run.has_checkpoint():
+        if run is not None and run.resumable():
             return f"continue with: lanro-train --resume {run.path}"
         return "no checkpoint was written: rerun the command"
 
@@ -350,7 +350,7 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
         try:
             return train(args, run, config, resume=False)
         except BaseException:
-            if not run.has_checkpoint():  # nothing worth resuming: leave nothing behind
+            if not run.resumable():  # nothing worth resuming: leave nothing behind
                 shutil.rmtree(run.path, ignore_errors=True)
                 state["run"] = None
             raise
@@ -359,22 +359,21 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
 def resumed_config(args: argparse.Namespace, run: RunDirectory) -> OfflineConfig | OnlineConfig:
     """The saved configuration of a run, with the changes ``--resume`` allows."""
     saved = run.config
+    if saved["trainer"] == "offline" and (args.epochs is not None or args.backend is not None):
+        raise UserError("--epochs and --backend apply to online runs: this run is offline", 2)
     try:
         if saved["trainer"] == "offline":
-            if args.epochs is not None or args.backend is not None:
-                raise UserError("--epochs and --backend apply to online runs: this run is offline", 2)
             return OfflineConfig.from_dict(saved)
         config = OnlineConfig.from_dict(saved)
     except (KeyError, TypeError, ValueError) as error:
-        if isinstance(error, UserError):
-            raise
         raise RunError(
             f"{run.path / 'config.json'} is damaged ({error}): the run cannot be resumed"
         ) from None
     changes: dict = {}
     if args.epochs is not None and args.epochs != config.epochs:
-        if args.epochs < run.progress().get("epoch", 0) if run.has_checkpoint() else False:
-            raise UserError(f"--epochs {args.epochs}: the run already finished more epochs", 2)
+        done = run.progress()["epoch"] if run.has_checkpoint() else 0
+        if args.epochs < done:
+            raise UserError(f"--epochs {args.epochs}: the run has already finished {done} epochs", 2)
         changes["epochs"] = args.epochs
     if args.backend is not None:  # where the workers run does not change the results
         changes.update(backend=args.backend, address=args.address)
@@ -399,7 +398,7 @@ def train(args: argparse.Namespace, run: RunDirectory, config, resume: bool) -> 
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
         if isinstance(error, ClusterError):
             raise
-        if not run.has_checkpoint():
+        if not run.resumable():
             raise UserError(f"{error}; no checkpoint was written: rerun the command") from None
         raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
     interval = last.get("eval_success_ci95")

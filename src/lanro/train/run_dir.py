@@ -123,6 +123,11 @@ class RunDirectory:
         """Whether a checkpoint was written."""
         return (self.latest / PROGRESS_FILE).is_file()
 
+    def resumable(self) -> bool:
+        """Whether a checkpoint exists, or was caught half-way through being replaced (the previous one
+        then sits aside, and the next open puts it back)."""
+        return self.has_checkpoint() or any(self.latest.parent.glob(f".{self.latest.name}.replaced-*"))
+
     def write_checkpoint(self, write: Callable[[Path], None], progress: dict) -> None:
         """Build a checkpoint with ``write(directory)`` in a temporary directory, add ``progress.json``,
         then swap it in for ``latest``: a crash leaves the previous checkpoint intact."""

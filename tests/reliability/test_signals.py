@@ -1,0 +1,80 @@
+"""Real signals sent to running commands: Ctrl-C (SIGINT) and SIGTERM stop a collection or a training
+cleanly with one line saying what was kept, and the work resumes to the uninterrupted result."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from lanro.collect.collector import collect, partial_dir
+from lanro.collect.config import CollectConfig
+from lanro.train.cli import main as train
+from lanro.train.run_dir import RunDirectory
+from tests.reliability.checks import error_lines
+
+CONFIG = CollectConfig(mode="default", episodes=60, policy="mixed", seed=2, hindsight_prob=0.25)
+ARGS = ["--episodes", "60", "--policy", "mixed", "--seed", "2", "--hindsight-prob", "0.25", "--workers", "1"]
+ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
+
+
+def start(module: str, argv: list) -> subprocess.Popen:
+    """The command running in its own process."""
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *map(str, argv)],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for(condition, within_s: float = 120.0) -> None:
+    """Poll until ``condition()`` holds."""
+    deadline = time.monotonic() + within_s
+    while not condition():
+        assert time.monotonic() < deadline, "the command never got there"
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> str:
+    """The fingerprint of the uninterrupted collection."""
+    return collect(CONFIG, tmp_path_factory.mktemp("signals") / "reference").fingerprint
+
+
+@pytest.mark.parametrize(
+    ("signum", "code", "word"), [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
+)
+def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference, signum, code, word):
+    out = tmp_path / "ds"
+    process = start("lanro.collect.cli", [*ARGS, "--out", out])
+    wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 2)
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    lines = error_lines(err)
+    assert process.returncode == code, err
+    assert "Traceback" not in err and len(lines) == 1, err
+    assert word in lines[0] and "--resume" in lines[0]
+    assert not out.exists()
+    assert collect(CONFIG, out, resume=True).fingerprint == reference
+
+
+def test_a_signalled_training_resumes(tmp_path, inputs):
+    out = tmp_path / "run"
+    argv = ["--offline", "--dataset", inputs / "def-small", "--steps", "60", "--eval-every", "10"]
+    argv += ["--eval-episodes", "1", "--batch-size", "16", "--threads", "1", "--out", out]
+    process = start("lanro.train.cli", argv)
+    wait_for(lambda: (out / "checkpoints" / "latest" / "progress.json").is_file())
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    lines = error_lines(err)
+    assert process.returncode == 130 and len(lines) == 1 and "Traceback" not in err, err
+    assert f"lanro-train --resume {out}" in lines[0]
+    assert train(["--resume", str(out)]) == 0
+    assert [row["updates"] for row in RunDirectory(Path(out)).metrics()] == list(range(10, 61, 10))
