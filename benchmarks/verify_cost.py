@@ -73,12 +73,16 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=500_000)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--work-dir", type=Path, default=Path("bench-data"))
+    parser.add_argument(
+        "--commands", nargs="+", choices=["info", "relabel", "export", "train"], help="default: all four"
+    )
     args = parser.parse_args()
     args.work_dir.mkdir(parents=True, exist_ok=True)
     dataset = tiled_dataset(args.work_dir, args.frames)
     size = sum(f.stat().st_size for f in dataset.data_files) / 1e6
     print(f"input: {dataset.num_frames:,} frames in {len(dataset.data_files)} data files ({size:.0f} MB)")
     measured = command_lines(dataset.path, args.work_dir)
+    measured = {name: line for name, line in measured.items() if not args.commands or name in args.commands}
     times: dict[str, dict[bool, list[float]]] = {name: {True: [], False: []} for name in measured}
     for module, argv in measured.values():  # warm the page cache once
         run(module, argv, True, args.work_dir)

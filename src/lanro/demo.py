@@ -6,11 +6,11 @@ compare and plot. ``--expert`` instead rolls out the scripted expert in every mo
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import time
 from pathlib import Path
 
+from lanro.commands import LanroArgumentParser, int_at_least, positive_int, seed_value
 from lanro.env import LanroEnv, Mode
 from lanro.env.policies import make_policy
 
@@ -196,25 +196,27 @@ def run_pipeline(out: Path, episodes: int, workers: int) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-demo``."""
-    parser = argparse.ArgumentParser(
+    parser = LanroArgumentParser(
         prog="lanro-demo",
         description="Run the whole LANRO pipeline on a small budget (collect, relabel with HEIR and HIPSS, "
         "train offline and online, evaluate, plot), or with --expert the scripted expert in every mode.",
     )
     parser.add_argument("--expert", action="store_true", help="only roll out the scripted expert per mode")
     parser.add_argument("--out", type=Path, default=Path("demo-out"), help="where the pipeline writes")
-    parser.add_argument("--pipeline-episodes", type=int, default=300, help="episodes the pipeline collects")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes for collection and rollouts")
     parser.add_argument(
-        "--episodes", type=int, default=3, help="with --expert: episodes per mode (default 3)"
+        "--pipeline-episodes", type=int_at_least(20), default=300, help="episodes the pipeline collects"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=2, help="worker processes for collection and rollouts"
+    )
+    parser.add_argument(
+        "--episodes", type=positive_int, default=3, help="with --expert: episodes per mode (default 3)"
+    )
+    parser.add_argument("--seed", type=seed_value, default=0, help="seed of the first episode (default 0)")
     parser.add_argument(
         "--mode", choices=[m.value for m in Mode], action="append", help="mode(s) to run (default: all four)"
     )
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error("--episodes must be at least 1")
     if not args.expert:
         return run_pipeline(args.out, args.pipeline_episodes, args.workers)
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)

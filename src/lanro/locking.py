@@ -26,12 +26,13 @@ def lock_path(target: Path) -> Path:
 
 
 @contextmanager
-def exclusive(target: str | Path, what: str = "it") -> Iterator[Path]:
-    """Hold the lock of ``target`` for the block; raise :class:`Busy` if another process holds it."""
+def exclusive(target: str | Path, what: str = "it", shown: str | Path | None = None) -> Iterator[Path]:
+    """Hold the lock of ``target`` for the block; raise :class:`Busy` (naming ``shown``, default the
+    target) if another process holds it."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     path = lock_path(target)
-    handle = _acquire(path, target, what)
+    handle = _acquire(path, Path(shown) if shown is not None else target, what)
     try:
         yield target
     finally:

@@ -212,3 +212,28 @@ def test_a_second_writer_of_one_dataset_waits_for_nobody(work, capsys):
         holder.kill()
         holder.wait()
     assert time.monotonic() - started < 30
+
+
+def test_eval_and_collect_outputs_never_land_in_their_inputs(work, capsys):
+    from lanro.eval.cli import main as evaluate
+
+    before = snapshot(work / "run")
+    refused(
+        capsys,
+        evaluate,
+        ["--policy", work / "run", "--episodes", "1", "--out", work / "run"],
+        1,
+        "is the input",
+    )
+    argv = [
+        "--policy",
+        "checkpoint",
+        "--checkpoint",
+        work / "run",
+        "--episodes",
+        "2",
+        "--out",
+        work / "run" / "d",
+    ]
+    refused(capsys, collect, argv, 1, "overlaps the input")
+    assert snapshot(work / "run") == before

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lanro.atomic import check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
@@ -172,6 +173,8 @@ def what_is_kept(out: str) -> str:
 
 def _main(args: argparse.Namespace, given: set[str]) -> int:
     check_options(args, given)
+    if args.checkpoint:
+        check_separate(Path(args.out), [Path(args.checkpoint)])
     hindsight_prob = (
         args.hindsight_prob if args.hindsight_prob is not None else (1.0 if args.hindsight else 0.0)
     )

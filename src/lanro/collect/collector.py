@@ -328,7 +328,7 @@ def collect(
         raise ValueError(f"workers={workers}: use at least one worker")
     out = Path(out)
     EpisodeSource(config).close()  # the env and policy can be built: a bad checkpoint fails here
-    with locking.exclusive(partial_dir(out), f"the collection {out}"):
+    with locking.exclusive(partial_dir(out), "a collection", shown=out):
         if backend == "ray":  # reach the cluster before anything is written
             from lanro.cluster import ray_session
 

@@ -9,6 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
+from lanro.atomic import check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
@@ -179,6 +180,11 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     check_options(args, given)
     if args.compare:
         return compare(args)
+    if args.out:
+        inputs = [Path(args.policy)] if args.policy else [Path(args.hipss)]
+        if args.dataset:
+            inputs.append(resolve(args.dataset, data_root(args.root)))
+        check_separate(Path(args.out), inputs)
     with torch_threads(args.threads):
         if args.policy:
             mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")

@@ -151,7 +151,13 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     return config
 
 
-def run_offline(args: argparse.Namespace, run: RunDirectory, config: OfflineConfig, resume: bool) -> dict:
+def run_offline(
+    args: argparse.Namespace,
+    run: RunDirectory,
+    config: OfflineConfig,
+    resume: bool,
+    datasets: list[LanroDataset] | None = None,
+) -> dict:
     """Offline training with a progress bar."""
     start = run.progress()["updates"] if resume and run.has_checkpoint() else 0
     bar = progress_bar(config.steps, "upd", "train offline")
@@ -163,7 +169,7 @@ def run_offline(args: argparse.Namespace, run: RunDirectory, config: OfflineConf
             bar.set_postfix(eval_success=f"{row['eval_success']:.2f}", refresh=False)
 
     try:
-        return train_offline(config, run, resume=resume, on_update=on_update)
+        return train_offline(config, run, resume=resume, on_update=on_update, datasets=datasets)
     finally:
         bar.close()
 
@@ -259,14 +265,20 @@ def main(argv: list[str] | None = None) -> int:
     )
 
 
-def new_config(args: argparse.Namespace) -> tuple[OfflineConfig | OnlineConfig, str, list[Path]]:
-    """The configuration of a new run, its directory and its input datasets (opened and verified)."""
+def new_config(
+    args: argparse.Namespace,
+) -> tuple[OfflineConfig | OnlineConfig, str, list[Path], list[LanroDataset]]:
+    """The configuration of a new run, its directory, and its input datasets' paths and (offline) the
+    datasets, read and verified."""
     root = data_root(args.root)
     if args.offline:
         if not args.dataset:
             raise UserError("--offline needs at least one --dataset", 2)
         paths = [resolve(d, root) for d in args.dataset]
-        check_trainable_together([verified(path) for path in paths])
+        datasets = [LanroDataset(path) for path in paths]
+        check_trainable_together(datasets)
+        for dataset in datasets:
+            dataset.transitions()  # read once, every file verified while it is decoded
         config: OfflineConfig | OnlineConfig = OfflineConfig(
             datasets=tuple(str(path) for path in paths),
             steps=args.steps,
@@ -277,7 +289,8 @@ def new_config(args: argparse.Namespace) -> tuple[OfflineConfig | OnlineConfig, 
             relabel_ratio=args.relabel_ratio,
             sac=sac_config(args, offline=True),
         )
-        return config, args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}", paths
+        out = args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}"
+        return config, out, paths, datasets
     epochs = args.epochs or (PAPER_EPOCHS.get(args.mode.lower(), 20) if args.preset else 20)
     workers = 16 if args.preset == "paper" and args.workers == 2 else args.workers
     paths = [resolve(d, root) for d in args.prefill]
@@ -306,7 +319,7 @@ def new_config(args: argparse.Namespace) -> tuple[OfflineConfig | OnlineConfig, 
     )
     for path in paths:
         check_prefill(verified(path), config)
-    return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths
+    return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, []
 
 
 def verified(path: Path) -> LanroDataset:
@@ -339,7 +352,7 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
             if isinstance(config, OnlineConfig) and config.record:
                 check_record(config.record, [Path(p) for p in config.prefill], out, overwrite=True)
             return train(args, run, config, resume=run.has_checkpoint())
-    config, out_name, inputs = new_config(args)
+    config, out_name, inputs, datasets = new_config(args)
     out = Path(out_name)
     check_separate(out, inputs)
     if isinstance(config, OnlineConfig):
@@ -348,7 +361,7 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
         run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite)
         state["run"] = run
         try:
-            return train(args, run, config, resume=False)
+            return train(args, run, config, resume=False, datasets=datasets)
         except BaseException:
             if not run.resumable():  # nothing worth resuming: leave nothing behind
                 shutil.rmtree(run.path, ignore_errors=True)
@@ -383,7 +396,13 @@ def resumed_config(args: argparse.Namespace, run: RunDirectory) -> OfflineConfig
     return config
 
 
-def train(args: argparse.Namespace, run: RunDirectory, config, resume: bool) -> int:
+def train(
+    args: argparse.Namespace,
+    run: RunDirectory,
+    config: OfflineConfig | OnlineConfig,
+    resume: bool,
+    datasets: list[LanroDataset] | None = None,
+) -> int:
     """Run (or continue) the training and print the closing line."""
     if args.resume and not resume:
         print(f"{PROG}: {run.path} has no checkpoint yet: starting it from the beginning")
@@ -392,7 +411,7 @@ def train(args: argparse.Namespace, run: RunDirectory, config, resume: bool) -> 
         run.enable_tensorboard()
     try:
         if isinstance(config, OfflineConfig):
-            last = run_offline(args, run, config, resume)
+            last = run_offline(args, run, config, resume, datasets)
         else:
             last = run_online(args, run, config, resume)
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact

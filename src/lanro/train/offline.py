@@ -57,9 +57,11 @@ def train_offline(
     run: RunDirectory,
     resume: bool = False,
     on_update: Callable[[int, dict | None], None] | None = None,
+    datasets: list[LanroDataset] | None = None,
 ) -> dict:
-    """Train (or continue training) and return the last metrics row."""
-    source = DatasetSource([LanroDataset(path) for path in config.datasets])
+    """Train (or continue training) and return the last metrics row. ``datasets`` are the opened
+    ``config.datasets`` when the caller has them already (so they are read and verified once)."""
+    source = DatasetSource(datasets or [LanroDataset(path) for path in config.datasets])
     content = source.content
     sizes = Sizes(
         observation=source.state.shape[1],
