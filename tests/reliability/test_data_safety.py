@@ -237,3 +237,26 @@ def test_eval_and_collect_outputs_never_land_in_their_inputs(work, capsys):
     ]
     refused(capsys, collect, argv, 1, "overlaps the input")
     assert snapshot(work / "run") == before
+
+
+@pytest.mark.parametrize("dataset_id", ["../../x-v0", "lanro/../../../x-v0", "/tmp/x-v0", "lanro/.hidden-v0"])
+def test_a_minari_id_never_leads_outside_out(work, tmp_path, capsys, dataset_id):
+    out = tmp_path / "deep" / "minari"
+    before = sorted(p.name for p in tmp_path.iterdir())
+    refused(
+        capsys,
+        data,
+        ["export", work / "def-small", "--out", out, "--dataset-id", dataset_id],
+        1,
+        "minari dataset id",
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and not out.exists()
+
+
+@pytest.mark.parametrize("address", ["127.0.0.1:1", "ray://127.0.0.1:1"])
+def test_an_unreachable_cluster_is_one_line_within_seconds(work, capsys, address):
+    pytest.importorskip("ray")
+    started = time.monotonic()
+    argv = ["--episodes", "2", "--backend", "ray", "--address", address, "--out", work / "ray-out"]
+    refused(capsys, collect, argv, 1, f"--address {address}")
+    assert time.monotonic() - started < 30 and not (work / "ray-out").exists()

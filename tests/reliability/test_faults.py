@@ -85,12 +85,12 @@ def test_disk_full_is_one_line_and_leaves_nothing(work, tmp_path, name, capsys):
     assert main([str(a) for a in argv]) == 0, "the rerun works once there is space"
 
 
-def mount_tiny(path: Path, size: str) -> bool:
+def mount_tiny(path: Path, size: str, options: str = "") -> bool:
     """Mount a tmpfs of ``size`` at ``path`` (True), or False where this user may not."""
     path.mkdir()
     try:
         done = subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True
+            ["mount", "-t", "tmpfs", "-o", f"size={size}{options}", "tmpfs", str(path)], capture_output=True
         )
     except OSError:
         return False
@@ -114,6 +114,19 @@ def test_no_space_left_on_a_real_filesystem(work, tmp_path, name):
         assert "No space left on device" in lines[0] or "MB free" in lines[0], lines[0]
         assert "Traceback" not in result.stderr
         assert not out.exists() and hidden_leftovers(disk) == []
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+@pytest.mark.parametrize("name", ["collect", "train", "eval"])
+def test_read_only_filesystem(work, tmp_path, capsys, name):
+    disk = tmp_path / "disk"
+    if not mount_tiny(disk, "1m", ",ro"):
+        pytest.skip("mounting a tmpfs needs root")
+    try:
+        command, argv = writers(work, disk / "out")[name]
+        main = {"collect": collect, "train": train, "eval": evaluate}[command]
+        refused(capsys, main, argv, 1, "Read-only file system")
     finally:
         subprocess.run(["umount", str(disk)], check=False)
 
