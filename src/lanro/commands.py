@@ -215,6 +215,21 @@ def run_command(
         return fail(prog, str(error), EXIT_USAGE)
 
 
+def run_main(
+    parser: argparse.ArgumentParser,
+    argv: Sequence[str] | None,
+    body: Callable[[argparse.Namespace, set[str]], int],
+    user_errors: tuple[type[BaseException], ...] = (),
+    on_interrupt: Callable[[argparse.Namespace], str] | None = None,
+) -> int:
+    """Parse ``argv`` (errors: one line, exit 2), then :func:`run_command` ``body(args, given)`` where
+    ``given`` holds the options the user typed."""
+    args = parser.parse_args(argv)
+    given = given_options(parser, argv)
+    note = (lambda: on_interrupt(args)) if on_interrupt is not None else None
+    return run_command(parser.prog, lambda: body(args, given), user_errors, note)
+
+
 def fail(prog: str, message: str, code: int, label: str = "error: ") -> int:
     """Print ``prog: error: message`` as one line on stderr and return ``code``."""
     line = " ".join(message.split())

@@ -133,8 +133,8 @@ def test_derived_datasets_record_the_verified_parent(work, capsys):
 @pytest.mark.parametrize(
     ("change", "fragment"),
     [
-        (lambda m: m["validation"].update(meaning=1.0), "was edited after the model was saved"),
-        (lambda m: m["vocabulary"].reverse(), "was edited after the model was saved"),
+        (lambda m: m["validation"].update(meaning=1.0), "was edited after the HIPSS model was saved"),
+        (lambda m: m["vocabulary"].reverse(), "was edited after the HIPSS model was saved"),
         (lambda m: m.update(format_version=1), "version-1"),
     ],
 )

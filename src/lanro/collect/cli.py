@@ -12,13 +12,12 @@ from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
-    given_options,
     int_in,
     non_negative_float,
     positive_int,
     probability,
     refuse_options,
-    run_command,
+    run_main,
     seed_value,
 )
 from lanro.datasets.errors import DatasetError
@@ -154,12 +153,8 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-collect``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    given = given_options(parser, argv)
-
-    return run_command(
-        PROG, lambda: _main(args, given), (DatasetError, ClusterError), lambda: what_is_kept(args.out)
+    return run_main(
+        build_parser(), argv, _main, (DatasetError, ClusterError), lambda args: what_is_kept(args.out)
     )
 
 

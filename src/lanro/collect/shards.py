@@ -1,11 +1,10 @@
-"""Shards: blocks of consecutive episodes, each saved atomically with the SHA-256 of its file beside it
-(``shard-N.npz.sha256``), so an interrupted collection resumes without duplicating or losing episodes,
-and a shard that was damaged or edited in between is found and rolled out again instead of being
-written into the dataset."""
+"""Shards: blocks of consecutive episodes, each saved atomically with the digest of its file beside it
+(``shard-N.npz.sha256``, the SHA-256 tree of :mod:`lanro.file_hashes`), so an interrupted collection
+resumes without duplicating or losing episodes, and a shard that was damaged or edited in between is
+found and rolled out again instead of being written into the dataset."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -13,6 +12,7 @@ import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
+from lanro.file_hashes import file_digest
 
 ARRAY_FIELDS = (
     "states",
@@ -70,11 +70,7 @@ def checksum_path(path: Path) -> Path:
 
 
 def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(1 << 22):
-            digest.update(block)
-    return digest.hexdigest()
+    return file_digest(path)
 
 
 def shard_is_intact(path: Path) -> bool:

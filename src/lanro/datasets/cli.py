@@ -92,8 +92,7 @@ def summary(dataset: LanroDataset) -> dict:
     """The facts ``info`` prints; rates are over the original (collected) episodes."""
     facts = dataset.episodes
     original = facts["method"] == s.ORIGINAL
-    task_index = dataset.column("task_index")[dataset.episode_bounds[:-1]]
-    histogram = Counter(dataset.tasks[int(i)] for i in task_index)
+    histogram = Counter(dataset.episode_instructions())
     relabelled = {
         method: {
             "episodes": int((facts["method"] == method).sum()),

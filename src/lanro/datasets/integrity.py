@@ -1,8 +1,8 @@
-"""What binds a dataset's files to its record: the SHA-256 of every file, written into
+"""What binds a dataset's files to its record: the digest (a SHA-256 tree) of every file, written into
 ``meta/lanro.json`` when the dataset is finalised, and a seal over ``meta/lanro.json`` itself.
 
 Reading a dataset checks the seal and the metadata files at once, and each data file when its frames
-are first loaded (hashing is about 1-2 GB/s, a few percent of reading and decoding the same file), so
+are first loaded (about 2 GB/s on two cores, done in a second thread while the file is decoded), so
 every edited, swapped, truncated, added or deleted file is found before its content is used.
 This guards against damage and hand edits, not against a forger who recomputes the hashes.
 """
@@ -13,9 +13,9 @@ from pathlib import Path
 
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
-from lanro.file_hashes import SEAL_KEY, file_sha256, is_sealed, matches, records_of, sealed, tree_files
+from lanro.file_hashes import SEAL_KEY, is_sealed, matches, records_of, sealed, tree_files
 
-__all__ = ["FILES_KEY", "SEAL_KEY", "file_sha256", "sealed"]
+__all__ = ["FILES_KEY", "SEAL_KEY", "sealed"]
 
 FILES_KEY = "files"
 COVERED = ("meta", "data")  # the folders a reader uses; anything else beside them is ignored
@@ -33,7 +33,7 @@ def dataset_files(root: Path) -> list[str]:
 
 
 def file_records(root: Path) -> dict[str, dict]:
-    """``{relative path: {"sha256", "bytes"}}`` for every file of the dataset at ``root``."""
+    """``{relative path: {"sha256_tree", "bytes"}}`` for every file of the dataset at ``root``."""
     return records_of(root, dataset_files(root))
 
 
@@ -61,7 +61,7 @@ def check_file_list(root: Path, files: dict[str, dict]) -> None:
 
 
 def check_file(root: Path, name: str, record: dict) -> None:
-    """Raise DatasetError unless the file ``name`` has its recorded size and SHA-256."""
+    """Raise DatasetError unless the file ``name`` has its recorded size and digest."""
     path = root / name
     if not matches(root, name, record):
         raise DatasetError(

@@ -216,8 +216,11 @@ class LanroDataset:
             raise DatasetError(
                 f"{where} holds no parquet files: LeRobot cannot load the dataset, re-create it"
             )
-        tables = [_read_parquet(file, ["episode_index", "length", "dataset_from_index"]) for file in files]
+        tables = [
+            _read_parquet(file, ["episode_index", "length", "dataset_from_index", "tasks"]) for file in files
+        ]
         table = pa.concat_tables(tables)
+        self._episode_tasks = [tasks[0] if tasks else None for tasks in table.column("tasks").to_pylist()]
         bounds = self.episode_bounds
         if (
             table.column("episode_index").to_pylist() != list(range(self.num_episodes))
@@ -336,6 +339,21 @@ class LanroDataset:
             else:
                 cache[name] = column_to_numpy(column, self.features[name])
         return cache[name]
+
+    def episode_instructions(self) -> list[str]:
+        """The instruction of every episode. Format 3 reads it from LeRobot's episode metadata (hashed,
+        checked on opening) without decoding the frames (whose files are still checked); format 2 from
+        the verified frames."""
+        if self.hashed:
+            self.verify_files()  # the frames are not read, but a damaged file is still reported
+            if any(task not in self.tasks for task in self._episode_tasks):
+                raise DatasetError(
+                    f"{self.path / 'meta' / 'episodes'} names a task that meta/tasks.parquet lacks: "
+                    "the dataset is damaged"
+                )
+            return list(self._episode_tasks)
+        task_index = self._columns(s.TASK_INDEX)[self.episode_bounds[:-1]]
+        return [self.tasks[int(i)] for i in task_index]
 
     @cached_property
     def episode_bounds(self) -> np.ndarray:

@@ -14,12 +14,11 @@ from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
-    given_options,
     int_at_least,
     int_in,
     positive_int,
     refuse_options,
-    run_command,
+    run_main,
     seed_value,
 )
 from lanro.datasets.cli import data_root, resolve
@@ -165,14 +164,12 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-eval``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    given = given_options(parser, argv)
-    return run_command(
-        PROG,
-        lambda: _main(args, given),
+    return run_main(
+        build_parser(),
+        argv,
+        _main,
         (DatasetError, CheckpointError, AgentCheckpointError, RunError, ClusterError),
-        lambda: "nothing was written: rerun the command",
+        lambda args: "nothing was written: rerun the command",
     )
 
 

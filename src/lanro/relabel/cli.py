@@ -14,12 +14,11 @@ from lanro.commands import (
     LanroArgumentParser,
     UserError,
     finite_float,
-    given_options,
     positive_float,
     positive_int,
     probability,
     refuse_options,
-    run_command,
+    run_main,
     seed_value,
 )
 from lanro.datasets.cli import data_root, resolve
@@ -207,14 +206,12 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-relabel``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    given = given_options(parser, argv)
-    return run_command(
-        PROG,
-        lambda: _main(args, given),
+    return run_main(
+        build_parser(),
+        argv,
+        _main,
         (DatasetError, CheckpointError),
-        lambda: f"{args.out} was not created (the input is untouched): rerun the command",
+        lambda args: f"{args.out} was not created (the input is untouched): rerun the command",
     )
 
 

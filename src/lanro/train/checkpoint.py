@@ -16,7 +16,7 @@ import torch
 from safetensors.torch import load_file, save
 
 from lanro.atomic import write_directory, write_file
-from lanro.file_hashes import is_sealed, sealed
+from lanro.file_hashes import record_problem, sealed
 from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 
 WEIGHTS_FILE, CONFIG_FILE = "agent.safetensors", "agent.json"
@@ -87,18 +87,9 @@ def load_agent(path: str | Path) -> tuple[LcsacAgent, dict]:
         )
     try:
         meta = json.loads((path / CONFIG_FILE).read_text(encoding="utf-8"))
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise AgentCheckpointError(f"{path / CONFIG_FILE} is not a {FORMAT} checkpoint")
-        if meta.get("format_version") != VERSION:
-            raise AgentCheckpointError(
-                f"{path / CONFIG_FILE} is a version-{meta.get('format_version')} {FORMAT} checkpoint, this "
-                f"toolkit reads version {VERSION}: train the policy again with this version"
-            )
-        if not is_sealed(meta):
-            raise AgentCheckpointError(
-                f"{path / CONFIG_FILE} was edited after the policy was saved (its seal does not match): its "
-                "vocabulary, mode and sizes cannot be trusted; restore the file or train again"
-            )
+        problem = record_problem(meta, path / CONFIG_FILE, FORMAT, VERSION, "policy")
+        if problem:
+            raise AgentCheckpointError(problem)
         tensors = load_file(str(path / WEIGHTS_FILE))
         agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]))
         agent.actor.load_state_dict(_part(tensors, "actor."))

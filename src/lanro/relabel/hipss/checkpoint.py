@@ -19,7 +19,7 @@ from safetensors.torch import load_file, save
 from lanro.atomic import ReplaceRefused, check_replaceable, write_directory, write_file
 from lanro.env.language import Language
 from lanro.env.modes import Mode
-from lanro.file_hashes import is_sealed, sealed
+from lanro.file_hashes import record_problem, sealed
 from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
 
 WEIGHTS_FILE = "model.safetensors"
@@ -126,18 +126,9 @@ def load_checkpoint(path: str | Path) -> HipssCheckpoint:
         )
     try:
         meta = json.loads(config_path.read_text(encoding="utf-8"))
-        if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-            raise CheckpointError(f"{config_path} is not a {CHECKPOINT_FORMAT} checkpoint")
-        if meta.get("format_version") != CHECKPOINT_VERSION:
-            raise CheckpointError(
-                f"{config_path} is a version-{meta.get('format_version')} {CHECKPOINT_FORMAT} checkpoint, "
-                f"this toolkit reads version {CHECKPOINT_VERSION} (its metrics are sealed): retrain the model"
-            )
-        if not is_sealed(meta):
-            raise CheckpointError(
-                f"{config_path} was edited after the model was saved (its seal does not match): its metrics "
-                "and vocabulary cannot be trusted, retrain the model or restore the file"
-            )
+        problem = record_problem(meta, config_path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "HIPSS model")
+        if problem:
+            raise CheckpointError(problem)
         if not isinstance(meta.get("validation", {}), dict):
             raise CheckpointError(f"{config_path}: validation is not an object: retrain the model")
         architecture = HipssArchitecture(**meta["architecture"])
