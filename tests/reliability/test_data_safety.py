@@ -254,9 +254,16 @@ def test_a_minari_id_never_leads_outside_out(work, tmp_path, capsys, dataset_id)
 
 
 @pytest.mark.parametrize("address", ["127.0.0.1:1", "ray://127.0.0.1:1"])
-def test_an_unreachable_cluster_is_one_line_within_seconds(work, capsys, address):
+def test_an_unreachable_cluster_is_one_line_within_seconds(work, address):
     pytest.importorskip("ray")
+    from tests.reliability.checks import error_lines
+
     started = time.monotonic()
-    argv = ["--episodes", "2", "--backend", "ray", "--address", address, "--out", work / "ray-out"]
-    refused(capsys, collect, argv, 1, f"--address {address}")
+    argv = ["--episodes", "2", "--backend", "ray", "--address", address, "--out", str(work / "ray-out")]
+    result = subprocess.run(  # a fresh process: no Ray instance of another test to reuse
+        [sys.executable, "-m", "lanro.collect.cli", *argv], capture_output=True, text=True, timeout=120
+    )
+    lines = error_lines(result.stderr)
+    assert result.returncode == 1 and len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    assert f"--address {address}" in lines[0]
     assert time.monotonic() - started < 30 and not (work / "ray-out").exists()
