@@ -271,10 +271,16 @@ def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: Relab
             print(f"HIPSS model saved to {save_to} [{model.fingerprint}]")
         accuracy = model_accuracy(model, source)
         if accuracy["meaning"] < args.gate and not args.force:
+            kept = (
+                f"; the model is kept at {model.path}: relabel with it anyway with --model {model.path} "
+                "--force, or retrain into it with --overwrite"
+                if not args.model
+                else ""
+            )
             raise GateNotPassed(
                 f"the HIPSS model reaches {accuracy['meaning']:.3f} held-out meaning accuracy, below the "
-                f"gate {args.gate}: collect more successful episodes, train longer (--epochs), or pass "
-                "--force to relabel anyway"
+                f"gate {args.gate}: collect more successful episodes, train with more patience "
+                f"(--patience, --epochs), or pass --force to relabel anyway{kept}"
             )
     bar = progress_bar(source.num_episodes, "ep", f"relabel {args.method}")
     try:
