@@ -87,6 +87,28 @@ def signals_deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
+# What marks a directory the toolkit wrote, for refusing outputs inside one (its files are its own).
+OWNED = {
+    "dataset": ("meta/lanro.json",),
+    "run": ("config.json", "metrics.jsonl"),
+    "HIPSS model": ("hipss.json",),
+    "policy checkpoint": ("agent.json",),
+}
+
+
+def check_own_place(output: Path, option: str = "--out", into: bool = False) -> None:
+    """Refuse (``ReplaceRefused``) an output inside a dataset, run or model directory: its files
+    belong to it, and a new one among them would damage it. ``into``: the command writes files into
+    ``output`` itself (an export root, an evaluation directory), so it may not be one either."""
+    resolved = output.resolve()
+    for folder in (resolved, *resolved.parents) if into else resolved.parents:
+        for kind, markers in OWNED.items():
+            if all((folder / marker).is_file() for marker in markers):
+                raise ReplaceRefused(
+                    f"{option} {output} lies inside the {kind} {folder}: write it to a directory of its own"
+                )
+
+
 def replace_directory(tmp: Path, target: Path) -> None:
     """Move the finished directory ``tmp`` to ``target``, replacing what is there; at every moment
     either the old or the new directory is at ``target`` (or, after a kill, the old one sits aside

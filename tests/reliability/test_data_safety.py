@@ -235,7 +235,7 @@ def test_eval_and_collect_outputs_never_land_in_their_inputs(work, capsys):
         "--out",
         work / "run" / "d",
     ]
-    refused(capsys, collect, argv, 1, "overlaps the input")
+    refused(capsys, collect, argv, 1, "lies inside the run")
     assert snapshot(work / "run") == before
 
 
@@ -267,3 +267,77 @@ def test_an_unreachable_cluster_is_one_line_within_seconds(work, address):
     assert result.returncode == 1 and len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert f"--address {address}" in lines[0]
     assert time.monotonic() - started < 30 and not (work / "ray-out").exists()
+
+
+@pytest.mark.parametrize(
+    ("command", "where"),
+    [
+        ("export", "def-small"),
+        ("export", "def-small/meta"),
+        ("export", "def-other"),
+        ("export", "run"),
+        ("collect", "def-other/meta/new"),
+        ("merge", "run/merged"),
+        ("relabel", "hipss/heir"),
+        ("eval", "def-other/evals"),
+        ("train", "def-other/meta/run"),
+    ],
+)
+def test_outputs_never_land_inside_a_dataset_run_or_model(work, capsys, command, where):
+    from lanro.eval.cli import main as evaluate
+
+    out = work / where
+    owner = work / where.split("/")[0]
+    before = snapshot(owner)
+    small = work / "def-small"
+    argv = {
+        "export": (data, ["export", small, "--out", out]),
+        "collect": (collect, ["--episodes", "2", "--out", out]),
+        "merge": (data, ["merge", small, work / "def-other", "--out", out]),
+        "relabel": (relabel, ["--with", "heir", "--in", small, "--out", out]),
+        "eval": (evaluate, ["--policy", work / "run", "--episodes", "1", "--out", out]),
+        "train": (train, [*OFFLINE, "--dataset", small, "--out", out]),
+    }[command]
+    refused(capsys, *argv, 1, "the input" if where.startswith("def-small") else "lies inside the")
+    assert snapshot(owner) == before
+
+
+def test_compare_plot_never_replaces_a_file_or_writes_into_a_run(work, user_files, capsys):
+    from lanro.eval.cli import main as evaluate
+
+    notes = user_files / "results.csv"
+    before, run_before = snapshot(user_files), snapshot(work / "run")
+    refused(capsys, evaluate, ["--compare", work / "run", "--plot", notes], 1, "already exists")
+    refused(capsys, evaluate, ["--compare", work / "run", "--plot", work / "run" / "c.png"], 1, "overlaps")
+    refused(
+        capsys, evaluate, ["--compare", work / "run", "--plot", work / "def-small/meta/c.png"], 1, "inside"
+    )
+    refused(
+        capsys, evaluate, ["--compare", work / "run", "--plot", user_files / "notes"], 1, "is a directory"
+    )
+    refused(capsys, evaluate, ["--compare", work / "run", work / "run"], 2, "twice")
+    assert snapshot(user_files) == before and snapshot(work / "run") == run_before
+    assert evaluate(["--compare", str(work / "run"), "--plot", str(notes), "--overwrite"]) == 0
+
+
+def test_eval_never_replaces_a_summary_without_overwrite(work, user_files, capsys):
+    from lanro.eval.cli import main as evaluate
+
+    (user_files / "summary.json").write_text("mine")
+    argv = ["--policy", work / "run", "--episodes", "1", "--out", user_files]
+    refused(capsys, evaluate, argv, 1, "already exists")
+    assert (user_files / "summary.json").read_text() == "mine"
+
+
+def test_the_same_input_twice_is_refused(work, capsys):
+    link = work / "link"
+    link.symlink_to(work / "def-small")
+    argv = [*OFFLINE, "--dataset", work / "def-small", "--dataset", link, "--out", work / "r"]
+    refused(capsys, train, argv, 2, "is given twice")
+    assert not (work / "r").exists()
+
+
+@pytest.mark.parametrize("root", ["a-file", "missing"])
+def test_a_data_root_that_is_not_a_directory(work, capsys, root):
+    (work / "a-file").write_text("x")
+    refused(capsys, data, ["--root", work / root, "list"], 1, "the data root")

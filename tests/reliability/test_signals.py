@@ -78,3 +78,27 @@ def test_a_signalled_training_resumes(tmp_path, inputs):
     assert f"lanro-train --resume {out}" in lines[0]
     assert train(["--resume", str(out)]) == 0
     assert [row["updates"] for row in RunDirectory(Path(out)).metrics()] == list(range(10, 61, 10))
+
+
+@pytest.mark.parametrize(
+    "script", ["lanro-relabel", "lanro-train", "lanro-eval", "lanro-data", "lanro-collect"]
+)
+def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
+    argv = {
+        "lanro-relabel": ["--with", "heir", "--in", inputs / "def-small", "--out", tmp_path / "x"],
+        "lanro-train": ["--offline", "--dataset", inputs / "def-small", "--out", tmp_path / "x"],
+        "lanro-eval": ["--policy", inputs / "run", "--episodes", "1"],
+        "lanro-data": ["info", inputs / "def-small"],
+        "lanro-collect": ["--episodes", "2", "--out", tmp_path / "x"],
+    }[script]
+    executable = Path(sys.executable).parent / script
+    process = subprocess.Popen(
+        [str(executable), *map(str, argv)], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    time.sleep(0.3)  # importing torch and pybullet takes about a second
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    lines = error_lines(err)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
+    assert not (tmp_path / "x").exists()

@@ -167,7 +167,8 @@ def test_edited_policy_checkpoint_is_refused(work, capsys, relative, change, fra
 
 
 def test_edited_policy_json_alone_is_refused_by_its_seal(work, capsys):
-    agent = work / "run" / "checkpoints" / "latest" / "agent"
+    agent = work / "agent-alone"  # a policy copied out of its run: no manifest, its seal alone
+    shutil.copytree(work / "run" / "checkpoints" / "latest" / "agent", agent)
     _json(agent, "agent.json", lambda m: m["vocabulary"].reverse())
     refused(capsys, evaluate, ["--policy", agent, "--episodes", "1"], 1, "its seal does not match")
 
@@ -177,3 +178,42 @@ def test_damaged_run_state_is_one_line(work, capsys):
     refused(capsys, train, ["--resume", work / "run"], 1, "config.json is damaged")
     (work / "run" / "config.json").write_text('{"trainer": "online", "mode": 3}')
     refused(capsys, train, ["--resume", work / "run"], 1, "config.json is damaged")
+
+
+@pytest.mark.parametrize("given", ["checkpoints/latest", "checkpoints/latest/agent"])
+@pytest.mark.parametrize("damage", ["progress-null", "extra-file", "critic-byte"])
+def test_a_checkpoint_is_checked_whichever_directory_is_given(work, capsys, given, damage):
+    from lanro.collect.cli import main as collect
+
+    latest = work / "run" / "checkpoints" / "latest"
+    if damage == "progress-null":
+        (latest / "progress.json").write_text("null")
+    elif damage == "extra-file":
+        (latest / "agent" / "extra.bin").write_text("hi")
+    else:
+        weights = latest / "agent" / "agent.safetensors"
+        payload = bytearray(weights.read_bytes())
+        payload[-100] ^= 0x40
+        weights.write_bytes(bytes(payload))
+    refused(capsys, evaluate, ["--policy", work / "run" / given, "--episodes", "1"], 1, "checkpoint")
+    argv = [
+        "--policy",
+        "checkpoint",
+        "--checkpoint",
+        work / "run" / given,
+        "--episodes",
+        "2",
+        "--out",
+        work / "c",
+    ]
+    refused(capsys, collect, argv, 1, "checkpoint")
+
+
+@pytest.mark.parametrize("given", ["checkpoints/latest", "checkpoints/latest/agent"])
+def test_an_intact_checkpoint_directory_is_accepted(work, capsys, given):
+    assert evaluate(["--policy", str(work / "run" / given), "--episodes", "1"]) == 0
+
+
+def test_a_run_whose_metrics_were_deleted_is_refused(work, capsys):
+    (work / "run" / "metrics.jsonl").unlink()
+    refused(capsys, train, ["--resume", work / "run"], 1, "metrics.jsonl is missing")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lanro.atomic import check_separate
+from lanro.atomic import check_own_place, check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
@@ -26,6 +26,8 @@ from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
 from lanro.env.reach import MAX_OBJECTS
 from lanro.progress import progress_bar
+from lanro.train.checkpoint import AgentCheckpointError
+from lanro.train.run_dir import RunError
 
 PROG = "lanro-collect"
 NOISE_POLICIES = ("noisy-expert", "mixed")  # the policies --noise, --epsilon, --wrong-object-prob shape
@@ -154,7 +156,11 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-collect``."""
     return run_main(
-        build_parser(), argv, _main, (DatasetError, ClusterError), lambda args: what_is_kept(args.out)
+        build_parser(),
+        argv,
+        _main,
+        (DatasetError, ClusterError, AgentCheckpointError, RunError),
+        lambda args: what_is_kept(args.out),
     )
 
 
@@ -168,6 +174,7 @@ def what_is_kept(out: str) -> str:
 
 def _main(args: argparse.Namespace, given: set[str]) -> int:
     check_options(args, given)
+    check_own_place(Path(args.out))
     if args.checkpoint:
         check_separate(Path(args.out), [Path(args.checkpoint)])
     hindsight_prob = (

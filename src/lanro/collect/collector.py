@@ -92,12 +92,12 @@ def default_shard_size(episodes: int) -> int:
 def checkpoint_policy(path: str, env: LanroEnv):
     """A trained LCSAC policy (stochastic, seeded per episode) that reads this env's instructions."""
     from lanro.eval.policy_eval import MappedPolicy, VocabularyMapping, resolve_checkpoint
-    from lanro.train.checkpoint import load_agent
+    from lanro.train.checkpoint import AgentCheckpointError, load_agent
     from lanro.train.policy import AgentPolicy
 
     agent, meta = load_agent(resolve_checkpoint(path))
     if agent.sizes.observation != env.layout.size:
-        raise ValueError(
+        raise AgentCheckpointError(
             f"the checkpoint {path} expects {agent.sizes.observation} observation values, this mode gives "
             f"{env.layout.size}: collect in the mode and object count it was trained with"
         )

@@ -9,7 +9,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from lanro.atomic import check_separate
+from lanro.atomic import check_own_place, check_separate
 from lanro.commands import LanroArgumentParser, run_command
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
@@ -71,6 +71,9 @@ def lineage(dataset: LanroDataset, by_fingerprint: dict[str, str]) -> str:
 def cmd_list(args: argparse.Namespace) -> int:
     """Print the datasets under the data root with their lineage."""
     root = data_root(args.root)
+    if not root.is_dir():
+        what = "is a file" if root.exists() else "does not exist"
+        raise DatasetError(f"the data root {root} {what}: give a directory with --root or ${ROOT_VARIABLE}")
     datasets = scan(root)
     if not datasets:
         print(f"no datasets under {root} (set --root or ${ROOT_VARIABLE})")
@@ -193,6 +196,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     from lanro.datasets.export_minari import export_minari
 
     dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
+    check_separate(Path(args.out), [dataset.path])
+    check_own_place(Path(args.out), into=True)
     dataset_id = args.dataset_id or f"lanro/{dataset.name}-v0"
     target = export_minari(dataset, Path(args.out), dataset_id)
     print(
@@ -209,6 +214,7 @@ def cmd_merge(args: argparse.Namespace) -> int:
     root = data_root(args.root)
     datasets = [LanroDataset(resolve(name, root)) for name in args.datasets]
     check_separate(Path(args.out), [d.path for d in datasets])
+    check_own_place(Path(args.out))
     out = merge(datasets, args.out, overwrite=args.overwrite)
     merged = LanroDataset(out)
     print(

@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from lanro.atomic import check_separate
+from lanro.atomic import check_own_place, check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--compare", nargs="+", metavar="RUN", help="learning curves of runs, grouped by method"
     )
     parser.add_argument("--plot", help="with --compare: write the curves to this PNG")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace an existing --plot file or --out summary.json"
+    )
     parser.add_argument("--dataset", help="with --hipss: dataset (path or name under --root)")
     parser.add_argument(
         "--mode",
@@ -136,6 +139,14 @@ def print_policy_table(report: dict) -> None:
 
 def compare(args: argparse.Namespace) -> int:
     """``--compare``: the markdown table, and the PNG with ``--plot``."""
+    runs = [Path(path).resolve() for path in args.compare]
+    twice = sorted({str(path) for path in runs if runs.count(path) > 1})
+    if twice:
+        raise UserError(f"--compare lists {twice[0]} twice: give each run once", 2)
+    if args.plot:
+        check_new_file(Path(args.plot), "--plot", args.overwrite)
+        check_separate(Path(args.plot), [Path(path) for path in args.compare], "--plot")
+        check_own_place(Path(args.plot), "--plot")
     groups = group([load_curve(path) for path in args.compare])
     print(markdown_table(groups))
     if args.plot:
@@ -156,6 +167,8 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         refuse_options(given, ("plot",), "without --compare")
     else:
         refuse_options(given, ("out", "json", "threads"), "to --compare")
+    if not args.plot and not args.out:
+        refuse_options(given, ("overwrite",), "without --plot or --out")
     if args.hipss and not args.dataset:
         raise UserError("--hipss needs --dataset DATA", 2)
     if args.backend != "ray":
@@ -182,6 +195,8 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         if args.dataset:
             inputs.append(resolve(args.dataset, data_root(args.root)))
         check_separate(Path(args.out), inputs)
+        check_own_place(Path(args.out), into=True)
+        check_new_file(Path(args.out) / "summary.json", "--out", args.overwrite)
     with torch_threads(args.threads):
         if args.policy:
             mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
@@ -212,6 +227,14 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         if args.out:
             print(f"  summary written to {Path(args.out) / 'summary.json'}")
     return 0
+
+
+def check_new_file(path: Path, option: str, overwrite: bool) -> None:
+    """Refuse to replace an existing file unless ``overwrite`` (and never a directory)."""
+    if path.is_dir():
+        raise UserError(f"{option}: {path} is a directory: give the path of a file")
+    if (path.exists() or path.is_symlink()) and not overwrite:
+        raise UserError(f"{path} already exists: choose another {option} or pass --overwrite")
 
 
 def write_summary(out: Path, report: dict) -> None:

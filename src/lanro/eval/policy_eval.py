@@ -24,6 +24,27 @@ from lanro.train.policy import AgentPolicy
 from lanro.train.run_dir import RunDirectory
 
 
+def verify_checkpoint(directory: Path) -> None:
+    """Check a run checkpoint directory (``checkpoints/latest``) against its sealed manifest."""
+    run = RunDirectory(directory.parent.parent)
+    if run.latest.resolve() != directory.resolve():
+        run = _Detached(directory)
+    run.progress()
+
+
+class _Detached(RunDirectory):
+    """A checkpoint directory outside its run (copied elsewhere): checked the same way."""
+
+    def __init__(self, checkpoint: Path) -> None:
+        super().__init__(checkpoint.parent)
+        self._checkpoint = checkpoint
+
+    @property
+    def latest(self) -> Path:
+        """The checkpoint itself."""
+        return self._checkpoint
+
+
 def policy_eval_seed(seed: int, index: int) -> int:
     """Seed of evaluation episode ``index`` of seed set ``seed`` (disjoint from training seeds)."""
     return episode_seed(EVAL_SEED_BASE + 7919 + seed, index)
@@ -37,6 +58,10 @@ def resolve_checkpoint(path: str | Path) -> Path:
         run = RunDirectory(path)
         run.progress()  # every file of the checkpoint as it was written, or a RunError
         return run.agent_path
+    for checkpoint, agent in ((path, path / "agent"), (path.parent, path)):
+        if (checkpoint / "progress.json").is_file() and (agent / "agent.json").is_file():
+            verify_checkpoint(checkpoint)  # a run's checkpoint (or its agent/): its manifest, checked
+            return agent
     return path
 
 

@@ -8,7 +8,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from lanro import locking
-from lanro.atomic import check_replaceable, check_separate, clean_leftovers
+from lanro.atomic import check_own_place, check_replaceable, check_separate, clean_leftovers
 from lanro.commands import (
     EXIT_GATE,
     LanroArgumentParser,
@@ -229,6 +229,7 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     if out.resolve() == source.path.resolve():
         raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")
     check_separate(out, [source.path])
+    check_own_place(out)
     if (out.exists() or out.is_symlink()) and not args.overwrite:
         raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite")
     check_replaceable(out, "dataset")
@@ -236,6 +237,7 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         if args.method == HIPSS and not args.model:
             save_to = model_directory(args, source)
             check_separate(save_to, [source.path, out], "--save-model")
+            check_own_place(save_to, "--save-model")
             stack.enter_context(locking.exclusive(save_to, "a HIPSS model"))
             clean_leftovers(save_to)
             if (save_to.exists() or save_to.is_symlink()) and not args.overwrite:

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from lanro import locking
-from lanro.atomic import check_replaceable, check_separate
+from lanro.atomic import check_own_place, check_replaceable, check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
@@ -275,6 +275,7 @@ def new_config(
         if not args.dataset:
             raise UserError("--offline needs at least one --dataset", 2)
         paths = [resolve(d, root) for d in args.dataset]
+        refuse_twice(paths, "--dataset")
         datasets = [LanroDataset(path) for path in paths]
         check_trainable_together(datasets)
         for dataset in datasets:
@@ -294,6 +295,7 @@ def new_config(
     epochs = args.epochs or (PAPER_EPOCHS.get(args.mode.lower(), 20) if args.preset else 20)
     workers = 16 if args.preset == "paper" and args.workers == 2 else args.workers
     paths = [resolve(d, root) for d in args.prefill]
+    refuse_twice(paths, "--prefill")
     config = OnlineConfig(
         mode=args.mode,
         num_objects=args.num_objects,
@@ -322,6 +324,14 @@ def new_config(
     return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, []
 
 
+def refuse_twice(paths: list[Path], option: str) -> None:
+    """A usage error when one dataset is given twice (by two names, or through a link)."""
+    resolved = [path.resolve() for path in paths]
+    for index, path in enumerate(resolved):
+        if path in resolved[:index]:
+            raise UserError(f"{option} {paths[index]} is given twice: list each dataset once", 2)
+
+
 def verified(path: Path) -> LanroDataset:
     """A dataset opened with every data file checked against its hashes (before anything is replaced)."""
     dataset = LanroDataset(path)
@@ -335,6 +345,7 @@ def check_record(record: str | None, inputs: list[Path], out: Path, overwrite: b
         return
     target = Path(record)
     check_separate(target, [*inputs, out], "--record")
+    check_own_place(target, "--record")
     if (target.exists() or target.is_symlink()) and not overwrite:
         raise DatasetError(f"--record {target} already exists: choose another path or pass --overwrite")
     check_replaceable(target, "dataset")
@@ -355,6 +366,7 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
     config, out_name, inputs, datasets = new_config(args)
     out = Path(out_name)
     check_separate(out, inputs)
+    check_own_place(out)
     if isinstance(config, OnlineConfig):
         check_record(config.record, inputs, out, args.overwrite)
     with locking.exclusive(out, "a training run"):

@@ -84,6 +84,11 @@ class RunDirectory:
                 f"{run.path} is not a run directory (no {CONFIG_FILE}): give the --out of a lanro-train run"
             )
         run.config  # noqa: B018 - readable and an object, or a RunError now
+        if not (run.path / METRICS_FILE).is_file():
+            raise RunError(
+                f"{run.path / METRICS_FILE} is missing: the run is damaged (its curve is lost); start "
+                "it over with --overwrite"
+            )
         return run
 
     def prepare_resume(self) -> None:
