@@ -23,6 +23,12 @@ ARGS = ["--episodes", "60", "--policy", "mixed", "--seed", "2", "--hindsight-pro
 ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
 
 
+def default_sigint() -> None:
+    """In the child: SIGINT as in a terminal (a test run started in the background, e.g. under nohup,
+    would otherwise hand its children an ignored SIGINT)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(module: str, argv: list) -> subprocess.Popen:
     """The command running in its own process."""
     return subprocess.Popen(
@@ -31,6 +37,7 @@ def start(module: str, argv: list) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
 
 
@@ -93,7 +100,12 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
     }[script]
     executable = Path(sys.executable).parent / script
     process = subprocess.Popen(
-        [str(executable), *map(str, argv)], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [str(executable), *map(str, argv)],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
     )
     time.sleep(0.3)  # importing torch and pybullet takes about a second
     process.send_signal(signal.SIGINT)
