@@ -107,7 +107,11 @@ def test_no_space_left_on_a_real_filesystem(work, tmp_path, name):
         command, argv = writers(work, out)[name]
         env = {**os.environ, "LANRO_NO_PROGRESS": "1"}
         result = subprocess.run(
-            [sys.executable, "-m", MODULES[command], *map(str, argv)], capture_output=True, text=True, env=env
+            [sys.executable, "-m", MODULES[command], *map(str, argv)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,
         )
         lines = error_lines(result.stderr)
         assert result.returncode == 1 and len(lines) == 1, result.stderr

@@ -61,9 +61,12 @@ def reference(tmp_path_factory) -> str:
 def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference, signum, code, word):
     out = tmp_path / "ds"
     process = start("lanro.collect.cli", [*ARGS, "--out", out])
-    wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 2)
-    process.send_signal(signum)
-    _, err = process.communicate(timeout=60)
+    try:
+        wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 2)
+        process.send_signal(signum)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()  # never outlives the test
     lines = error_lines(err)
     assert process.returncode == code, err
     assert "Traceback" not in err and len(lines) == 1, err
@@ -77,9 +80,12 @@ def test_a_signalled_training_resumes(tmp_path, inputs):
     argv = ["--offline", "--dataset", inputs / "def-small", "--steps", "60", "--eval-every", "10"]
     argv += ["--eval-episodes", "1", "--batch-size", "16", "--threads", "1", "--out", out]
     process = start("lanro.train.cli", argv)
-    wait_for(lambda: (out / "checkpoints" / "latest" / "progress.json").is_file())
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    try:
+        wait_for(lambda: (out / "checkpoints" / "latest" / "progress.json").is_file())
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()  # never outlives the test
     lines = error_lines(err)
     assert process.returncode == 130 and len(lines) == 1 and "Traceback" not in err, err
     assert f"lanro-train --resume {out}" in lines[0]
@@ -93,7 +99,15 @@ def test_a_signalled_training_resumes(tmp_path, inputs):
 def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
     argv = {
         "lanro-relabel": ["--with", "heir", "--in", inputs / "def-small", "--out", tmp_path / "x"],
-        "lanro-train": ["--offline", "--dataset", inputs / "def-small", "--out", tmp_path / "x"],
+        "lanro-train": [
+            "--offline",
+            "--dataset",
+            inputs / "def-small",
+            "--steps",
+            "2",
+            "--out",
+            tmp_path / "x",
+        ],
         "lanro-eval": ["--policy", inputs / "run", "--episodes", "1"],
         "lanro-data": ["info", inputs / "def-small"],
         "lanro-collect": ["--episodes", "2", "--out", tmp_path / "x"],
@@ -107,9 +121,12 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
         text=True,
         preexec_fn=default_sigint,
     )
-    time.sleep(0.3)  # importing torch and pybullet takes about a second
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    try:
+        time.sleep(0.3)  # importing torch and pybullet takes about a second
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()  # never outlives the test, whatever happened
     lines = error_lines(err)
     assert process.returncode == 130, err
     assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
