@@ -22,13 +22,14 @@ from pathlib import Path
 
 WRITING, REPLACED = "writing", "replaced"
 
-# What marks a directory of each kind the toolkit writes (a file inside it).
+# What marks a directory of each kind the toolkit writes: the first file defines the kind (enough to
+# allow replacing it with --overwrite); all of them together tell it apart from a user's folder that
+# happens to hold such a file (outputs are never written inside one).
 MARKERS = {
-    "dataset": "meta/lanro.json",
-    "run": "config.json",
-    "HIPSS model": "hipss.json",
-    "checkpoint": "progress.json",
-    "policy checkpoint": "agent.json",
+    "dataset": ("meta/lanro.json",),
+    "run": ("config.json", "metrics.jsonl"),
+    "HIPSS model": ("hipss.json",),
+    "policy checkpoint": ("agent.json",),
 }
 
 
@@ -53,9 +54,10 @@ def check_replaceable(target: Path, kind: str, option: str = "--overwrite") -> N
         )
     if not any(target.iterdir()):
         return
-    if not (target / MARKERS[kind]).is_file():
+    defining = MARKERS[kind][0]
+    if not (target / defining).is_file():
         raise ReplaceRefused(
-            f"{target} is not a {kind} (no {MARKERS[kind]}): {option} replaces only a {kind} the toolkit "
+            f"{target} is not a {kind} (no {defining}): {option} replaces only a {kind} the toolkit "
             "wrote, never other files; remove it yourself or choose another path"
         )
 
@@ -87,22 +89,13 @@ def signals_deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-# What marks a directory the toolkit wrote, for refusing outputs inside one (its files are its own).
-OWNED = {
-    "dataset": ("meta/lanro.json",),
-    "run": ("config.json", "metrics.jsonl"),
-    "HIPSS model": ("hipss.json",),
-    "policy checkpoint": ("agent.json",),
-}
-
-
 def check_own_place(output: Path, option: str = "--out", into: bool = False) -> None:
     """Refuse (``ReplaceRefused``) an output inside a dataset, run or model directory: its files
     belong to it, and a new one among them would damage it. ``into``: the command writes files into
     ``output`` itself (an export root, an evaluation directory), so it may not be one either."""
     resolved = output.resolve()
     for folder in (resolved, *resolved.parents) if into else resolved.parents:
-        for kind, markers in OWNED.items():
+        for kind, markers in MARKERS.items():
             if all((folder / marker).is_file() for marker in markers):
                 raise ReplaceRefused(
                     f"{option} {output} lies inside the {kind} {folder}: write it to a directory of its own"

@@ -15,7 +15,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from lanro import __version__, locking
-from lanro.atomic import check_replaceable
 from lanro.cluster import check_backend
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig, episode_seed
 from lanro.collect.rollout import rollout
@@ -23,7 +22,7 @@ from lanro.collect.shards import load_shard, save_shard, shard_is_intact, shard_
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import Shapes
-from lanro.datasets.writer import DatasetWriter
+from lanro.datasets.writer import DatasetWriter, check_new_dataset
 from lanro.env import LanroEnv, Mode, ObservationLayout
 from lanro.env.language import Language
 from lanro.env.policies import make_policy
@@ -275,9 +274,7 @@ def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> 
     work = partial_dir(out)
     if resume and overwrite:
         raise ValueError("--resume and --overwrite exclude each other: resume keeps the saved shards")
-    if (out.exists() or out.is_symlink()) and not overwrite:
-        raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite to replace it")
-    check_replaceable(out, "dataset")
+    check_new_dataset(out, overwrite)
     state_file = work / STATE_FILE
     saved = work.is_dir() and any((work / "shards").glob("*.npz"))
     if saved and resume:

@@ -87,7 +87,8 @@ class LanroDataset:
                 f"{', '.join(map(str, s.READABLE_FORMAT_VERSIONS))}: use the toolkit version that wrote it"
             )
         self.hashed = lanro_version >= s.HASHED_FORMAT_VERSION
-        self._verified: set[str] = set()
+        self._verified: set[str] = set()  # data files whose digest matched (format 3)
+        self._fingerprint_verified = False  # format 2: the recomputed fingerprint matched
         if self.hashed:
             integrity.check_seal(self.meta, meta_path)
             files = self.meta.get(integrity.FILES_KEY)
@@ -312,7 +313,7 @@ class LanroDataset:
                 integrity.check_file(self.path, name, files[name])
                 self._verified.add(name)
             return
-        if "legacy" in self._verified:
+        if self._fingerprint_verified:
             return
         self.__dict__["_table"] = self._read_table()  # recompute_fingerprint reads through _table
         if self.recompute_fingerprint() != self.fingerprint:
@@ -322,7 +323,7 @@ class LanroDataset:
                 f"{self.path}: the content does not match its fingerprint {self.fingerprint}: the data "
                 "was modified or damaged, re-create the dataset"
             )
-        self._verified.add("legacy")
+        self._fingerprint_verified = True
 
     def column(self, name: str) -> np.ndarray:
         """A whole per-frame column as numpy ((N,) or (N, D)); images come back as PNG bytes."""

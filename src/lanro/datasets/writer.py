@@ -95,6 +95,14 @@ def write_json(path: Path, payload: dict) -> None:
     path.write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
 
 
+def check_new_dataset(out: Path, overwrite: bool, option: str = "--out") -> None:
+    """Raise unless a dataset may be written at ``out``: a new path, or with ``overwrite`` a dataset
+    (or an empty directory) to replace, never a file or a directory of other files."""
+    if (out.exists() or out.is_symlink()) and not overwrite:
+        raise DatasetError(f"{out} already exists: choose another {option} or pass --overwrite")
+    check_replaceable(out, "dataset")
+
+
 class DatasetWriter:
     """Streams episodes into a new dataset at ``out``.
 
@@ -120,7 +128,7 @@ class DatasetWriter:
         self._lock.enter_context(locking.exclusive(self.out, "a dataset"))
         try:
             clean_leftovers(self.out)  # first: it may restore a dataset a killed replacement moved aside
-            self._check_target()
+            check_new_dataset(self.out, self.overwrite)
             self.tmp = temporary_sibling(self.out)
             self.tmp.mkdir()
         except BaseException:
@@ -295,14 +303,9 @@ class DatasetWriter:
             "features": self.features,
         }
 
-    def _check_target(self) -> None:
-        if (self.out.exists() or self.out.is_symlink()) and not self.overwrite:
-            raise DatasetError(f"{self.out} already exists: choose another --out or pass --overwrite")
-        check_replaceable(self.out, "dataset")
-
     def _move_into_place(self) -> None:
         try:
-            self._check_target()  # something may have appeared while writing
+            check_new_dataset(self.out, self.overwrite)  # something may have appeared while writing
         except BaseException:
             self.abort()
             raise

@@ -24,6 +24,7 @@ from lanro.commands import (
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+from lanro.datasets.writer import check_new_dataset
 from lanro.progress import progress_bar
 from lanro.relabel.hindsight import RelabelConfig
 from lanro.relabel.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
@@ -230,9 +231,7 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")
     check_separate(out, [source.path])
     check_own_place(out)
-    if (out.exists() or out.is_symlink()) and not args.overwrite:
-        raise DatasetError(f"{out} already exists: choose another --out or pass --overwrite")
-    check_replaceable(out, "dataset")
+    check_new_dataset(out, args.overwrite)
     with ExitStack() as stack:
         if args.method == HIPSS and not args.model:
             save_to = model_directory(args, source)

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from lanro import locking
-from lanro.atomic import check_own_place, check_replaceable, check_separate
+from lanro.atomic import check_own_place, check_separate
 from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
@@ -30,6 +30,7 @@ from lanro.commands import (
 from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
+from lanro.datasets.writer import check_new_dataset
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.progress import progress_bar
@@ -174,7 +175,13 @@ def run_offline(
         bar.close()
 
 
-def run_online(args: argparse.Namespace, run: RunDirectory, config: OnlineConfig, resume: bool) -> dict:
+def run_online(
+    args: argparse.Namespace,
+    run: RunDirectory,
+    config: OnlineConfig,
+    resume: bool,
+    prefill: list[LanroDataset] | None = None,
+) -> dict:
     """Online training with a progress bar over environment steps."""
     per_epoch = config.cycles * max(config.workers, 1) * config.episodes_per_worker * 50
     bar = progress_bar(config.epochs * per_epoch, "step", f"train online {config.mode}")
@@ -199,7 +206,7 @@ def run_online(args: argparse.Namespace, run: RunDirectory, config: OnlineConfig
         )
 
     try:
-        return train_online(config, run, resume=resume, on_cycle=on_cycle)
+        return train_online(config, run, resume=resume, on_cycle=on_cycle, prefill=prefill)
     finally:
         bar.close()
 
@@ -268,18 +275,16 @@ def main(argv: list[str] | None = None) -> int:
 def new_config(
     args: argparse.Namespace,
 ) -> tuple[OfflineConfig | OnlineConfig, str, list[Path], list[LanroDataset]]:
-    """The configuration of a new run, its directory, and its input datasets' paths and (offline) the
-    datasets, read and verified."""
+    """The configuration of a new run, its directory, and its input datasets' paths and the datasets
+    (offline, or prefill), read and verified."""
     root = data_root(args.root)
     if args.offline:
         if not args.dataset:
             raise UserError("--offline needs at least one --dataset", 2)
         paths = [resolve(d, root) for d in args.dataset]
         refuse_twice(paths, "--dataset")
-        datasets = [LanroDataset(path) for path in paths]
+        datasets = read_verified(paths)
         check_trainable_together(datasets)
-        for dataset in datasets:
-            dataset.transitions()  # read once, every file verified while it is decoded
         config: OfflineConfig | OnlineConfig = OfflineConfig(
             datasets=tuple(str(path) for path in paths),
             steps=args.steps,
@@ -319,9 +324,10 @@ def new_config(
         address=args.address,
         sac=sac_config(args, offline=False),
     )
-    for path in paths:
-        check_prefill(verified(path), config)
-    return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, []
+    datasets = read_verified(paths)
+    for dataset in datasets:
+        check_prefill(dataset, config)
+    return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, datasets
 
 
 def refuse_twice(paths: list[Path], option: str) -> None:
@@ -332,11 +338,13 @@ def refuse_twice(paths: list[Path], option: str) -> None:
             raise UserError(f"{option} {paths[index]} is given twice: list each dataset once", 2)
 
 
-def verified(path: Path) -> LanroDataset:
-    """A dataset opened with every data file checked against its hashes (before anything is replaced)."""
-    dataset = LanroDataset(path)
-    dataset.verify_files()
-    return dataset
+def read_verified(paths: list[Path]) -> list[LanroDataset]:
+    """The datasets, opened and read once, every data file verified while it is decoded (before
+    anything is created or replaced); the trainers then use these objects."""
+    datasets = [LanroDataset(path) for path in paths]
+    for dataset in datasets:
+        dataset.transitions()
+    return datasets
 
 
 def check_record(record: str | None, inputs: list[Path], out: Path, overwrite: bool) -> None:
@@ -346,9 +354,7 @@ def check_record(record: str | None, inputs: list[Path], out: Path, overwrite: b
     target = Path(record)
     check_separate(target, [*inputs, out], "--record")
     check_own_place(target, "--record")
-    if (target.exists() or target.is_symlink()) and not overwrite:
-        raise DatasetError(f"--record {target} already exists: choose another path or pass --overwrite")
-    check_replaceable(target, "dataset")
+    check_new_dataset(target, overwrite, "--record")
 
 
 def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
@@ -415,7 +421,8 @@ def train(
     resume: bool,
     datasets: list[LanroDataset] | None = None,
 ) -> int:
-    """Run (or continue) the training and print the closing line."""
+    """Run (or continue) the training and print the closing line. ``datasets``: the opened inputs of a
+    new run (offline datasets, or prefill datasets online)."""
     if args.resume and not resume:
         print(f"{PROG}: {run.path} has no checkpoint yet: starting it from the beginning")
         run.truncate_metrics(-1)
@@ -425,7 +432,7 @@ def train(
         if isinstance(config, OfflineConfig):
             last = run_offline(args, run, config, resume, datasets)
         else:
-            last = run_online(args, run, config, resume)
+            last = run_online(args, run, config, resume, datasets)
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
         if isinstance(error, ClusterError):
             raise

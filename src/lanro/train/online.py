@@ -147,10 +147,11 @@ def check_prefill(dataset: LanroDataset, config: OnlineConfig) -> None:
         )
 
 
-def _prefill(replay: EpisodeReplay, agent: LcsacAgent, config: OnlineConfig) -> int:
+def _prefill(
+    replay: EpisodeReplay, agent: LcsacAgent, config: OnlineConfig, opened: list[LanroDataset] | None
+) -> int:
     added = 0
-    for path in config.prefill:
-        dataset = LanroDataset(path)
+    for dataset in opened or [LanroDataset(path) for path in config.prefill]:
         check_prefill(dataset, config)
         for index in np.flatnonzero(dataset.episodes["method"] == s.ORIGINAL):
             record = dataset.episode(int(index))
@@ -161,11 +162,15 @@ def _prefill(replay: EpisodeReplay, agent: LcsacAgent, config: OnlineConfig) -> 
 
 
 def _fresh_state(
-    config: OnlineConfig, sizes: Sizes, language: Language, layout: ObservationLayout
+    config: OnlineConfig,
+    sizes: Sizes,
+    language: Language,
+    layout: ObservationLayout,
+    prefill: list[LanroDataset] | None = None,
 ) -> OnlineState:
     agent = LcsacAgent(sizes, config.sac, seed=config.seed)
     replay = EpisodeReplay(config.replay_size, sizes.observation, sizes.action, sizes.instruction)
-    _prefill(replay, agent, config)
+    _prefill(replay, agent, config, prefill)
     companion = HipssCompanion(language, layout, gate=config.hipss_gate) if config.uses_hipss else None
     return OnlineState(agent, replay, np.random.default_rng([config.seed, 0x0A1]), companion)
 
@@ -271,8 +276,10 @@ def train_online(
     run: RunDirectory,
     resume: bool = False,
     on_cycle: Callable[[OnlineState, dict | None], None] | None = None,
+    prefill: list[LanroDataset] | None = None,
 ) -> dict:
-    """Train (or continue) for ``config.epochs`` epochs; returns the last metrics row."""
+    """Train (or continue) for ``config.epochs`` epochs; returns the last metrics row. ``prefill``: the
+    opened ``config.prefill`` datasets when the caller has them already (read and verified once)."""
     mode = Mode.parse(config.mode)
     language = Language(mode)
     layout = ObservationLayout(mode, config.num_objects)
@@ -280,7 +287,7 @@ def train_online(
     if resume:
         state = _load(run, config, language, layout)
     else:
-        state = _fresh_state(config, sizes, language, layout)
+        state = _fresh_state(config, sizes, language, layout, prefill)
     sampling = HindsightSampling(Strategy.parse(config.strategy), config.k, config.relabel_ratio)
     per_cycle = max(config.workers, 1) * config.episodes_per_worker
     last: dict = {}
