@@ -18,8 +18,9 @@ from lanro.train.cli import main as train
 from lanro.train.run_dir import RunDirectory
 from tests.reliability.checks import error_lines
 
-CONFIG = CollectConfig(mode="default", episodes=60, policy="mixed", seed=2, hindsight_prob=0.25)
-ARGS = ["--episodes", "60", "--policy", "mixed", "--seed", "2", "--hindsight-prob", "0.25", "--workers", "1"]
+# 120 episodes in 15 shards: the signal comes after the first, with seconds of work left
+CONFIG = CollectConfig(mode="default", episodes=120, policy="mixed", seed=2, hindsight_prob=0.25)
+ARGS = ["--episodes", "120", "--policy", "mixed", "--seed", "2", "--hindsight-prob", "0.25", "--workers", "1"]
 ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
 
 
@@ -49,6 +50,17 @@ def wait_for(condition, within_s: float = 120.0) -> None:
         time.sleep(0.05)
 
 
+def signal_midway(process: subprocess.Popen, signum: int, unfinished) -> None:
+    """Send ``signum`` while the command is certainly mid-way: it is frozen (SIGSTOP) first, checked
+    to be running with ``unfinished()`` true, and the signal is delivered as it resumes."""
+    process.send_signal(signal.SIGSTOP)
+    try:
+        assert process.poll() is None and unfinished(), "the command finished before it was signalled"
+        process.send_signal(signum)
+    finally:
+        process.send_signal(signal.SIGCONT)
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> str:
     """The fingerprint of the uninterrupted collection."""
@@ -62,8 +74,8 @@ def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference,
     out = tmp_path / "ds"
     process = start("lanro.collect.cli", [*ARGS, "--out", out])
     try:
-        wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 2)
-        process.send_signal(signum)
+        wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 1)
+        signal_midway(process, signum, lambda: not out.exists())
         _, err = process.communicate(timeout=60)
     finally:
         process.kill()  # never outlives the test
@@ -77,12 +89,12 @@ def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference,
 
 def test_a_signalled_training_resumes(tmp_path, inputs):
     out = tmp_path / "run"
-    argv = ["--offline", "--dataset", inputs / "def-small", "--steps", "60", "--eval-every", "10"]
+    argv = ["--offline", "--dataset", inputs / "def-small", "--steps", "200", "--eval-every", "10"]
     argv += ["--eval-episodes", "1", "--batch-size", "16", "--threads", "1", "--out", out]
     process = start("lanro.train.cli", argv)
     try:
         wait_for(lambda: (out / "checkpoints" / "latest" / "progress.json").is_file())
-        process.send_signal(signal.SIGINT)
+        signal_midway(process, signal.SIGINT, lambda: (out / "metrics.jsonl").read_text().count("\n") < 20)
         _, err = process.communicate(timeout=60)
     finally:
         process.kill()  # never outlives the test
@@ -90,7 +102,7 @@ def test_a_signalled_training_resumes(tmp_path, inputs):
     assert process.returncode == 130 and len(lines) == 1 and "Traceback" not in err, err
     assert f"lanro-train --resume {out}" in lines[0]
     assert train(["--resume", str(out)]) == 0
-    assert [row["updates"] for row in RunDirectory(Path(out)).metrics()] == list(range(10, 61, 10))
+    assert [row["updates"] for row in RunDirectory(Path(out)).metrics()] == list(range(10, 201, 10))
 
 
 @pytest.mark.parametrize(
