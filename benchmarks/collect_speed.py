@@ -22,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from lanro.collect.collector import EpisodeSource, collect
-from lanro.collect.config import CollectConfig, episode_seed
-from lanro.collect.rollout import POLICY_SEED_OFFSET
+from lanro.collect.config import CollectConfig
 from lanro.datasets import schema as s
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
+from lanro.runtime.rollout import POLICY_SEED_OFFSET
+from lanro.runtime.seeds import episode_seed
 
 
 def raw_steps(config: CollectConfig) -> tuple[int, float]:

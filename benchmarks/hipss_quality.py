@@ -27,9 +27,10 @@ from lanro.collect.collector import collect
 from lanro.collect.config import CollectConfig
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
-from lanro.relabel.hipss.metrics import format_metrics, instruction_metrics
-from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences, contact_sequences, success_sequences
-from lanro.relabel.hipss.training import HipssTrainConfig, predict, torch_threads, train_hipss
+from lanro.hipss.metrics import format_metrics, instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, Sequences, contact_sequences, success_sequences
+from lanro.hipss.training import HipssTrainConfig, predict, train_hipss
+from lanro.threads import torch_threads
 
 TEST_EPISODES = 500
 

@@ -28,12 +28,12 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.agent.networks import Instructions, encode_together, squashed_sample
+from lanro.agent.policy_value import policy_value
 from lanro.datasets.episode import EpisodeRecord
 from lanro.env.core import LanroEnv
 from lanro.env.policies import RandomPolicy
-from lanro.train.agent import LcsacAgent, SacConfig, Sizes
-from lanro.train.networks import Instructions, encode_together, squashed_sample
-from lanro.train.policy_value import policy_value
 from lanro.train.replay import EpisodeReplay
 
 

@@ -70,8 +70,8 @@ def mixed_colorshape(tmp_path_factory) -> Path:
 def default_hipss_model(noisy_default, tmp_path_factory) -> Path:
     """A HIPSS checkpoint trained briefly on ``noisy_default`` (well above chance, not converged)."""
     from lanro.datasets.reader import LanroDataset
-    from lanro.relabel.hipss.checkpoint import save_checkpoint
-    from lanro.relabel.hipss.training import HipssTrainConfig, train_hipss
+    from lanro.hipss.checkpoint import save_checkpoint
+    from lanro.hipss.training import HipssTrainConfig, train_hipss
 
     trained = train_hipss(LanroDataset(noisy_default), HipssTrainConfig(epochs=100, patience=100, seed=0))
     path = tmp_path_factory.mktemp("models") / "hipss-def"

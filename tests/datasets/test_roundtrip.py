@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from lanro.collect.config import episode_seed
-from lanro.collect.rollout import rollout
 from lanro.datasets import schema as s
 from lanro.datasets.reader import LanroDataset
 from lanro.env import LanroEnv
 from lanro.env.policies import make_policy
+from lanro.runtime.rollout import rollout
+from lanro.runtime.seeds import episode_seed
 from tests.datasets.conftest import SMALL
 
 

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from lanro.eval.cli import main
+from lanro.runtime.evaluation import wilson_interval
 from lanro.train.cli import main as train
-from lanro.train.evaluation import wilson_interval
 
 
 @pytest.fixture(scope="module")
@@ -69,10 +69,10 @@ def test_videos_are_playable_mp4_with_every_step(trained_run, tmp_path):
 
 
 def test_collect_with_a_trained_policy(trained_run, tmp_path):
+    from lanro.agent.checkpoint import load_agent
     from lanro.collect.cli import main as collect
     from lanro.datasets.reader import LanroDataset
-    from lanro.train.checkpoint import load_agent
-    from lanro.train.run_dir import RunDirectory
+    from lanro.runtime.run_dir import RunDirectory
 
     args = [
         "--mode",

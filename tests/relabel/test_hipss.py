@@ -8,14 +8,14 @@ from lanro.datasets import schema as s
 from lanro.datasets.reader import LanroDataset
 from lanro.env.language import Language
 from lanro.env.modes import Mode
+from lanro.hipss.augment import SymmetryAugmenter
+from lanro.hipss.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from lanro.hipss.grammar import COLOUR, slot_mask
+from lanro.hipss.metrics import instruction_metrics
+from lanro.hipss.model import HipssArchitecture, HipssModel
+from lanro.hipss.sequences import SequenceBatcher, contact_sequences, success_sequences
+from lanro.hipss.training import HipssTrainConfig, predict, train_hipss
 from lanro.relabel.cli import main
-from lanro.relabel.hipss.augment import SymmetryAugmenter
-from lanro.relabel.hipss.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from lanro.relabel.hipss.grammar import COLOUR, slot_mask
-from lanro.relabel.hipss.metrics import instruction_metrics
-from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
-from lanro.relabel.hipss.sequences import SequenceBatcher, contact_sequences, success_sequences
-from lanro.relabel.hipss.training import HipssTrainConfig, predict, train_hipss
 from tests.cli import exit_code
 
 QUICK = HipssTrainConfig(epochs=100, patience=100, learning_rate=1e-3, seed=0)

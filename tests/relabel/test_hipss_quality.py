@@ -5,9 +5,9 @@ import pytest
 from lanro.collect.collector import collect
 from lanro.collect.config import CollectConfig
 from lanro.datasets.reader import LanroDataset
-from lanro.relabel.hipss.metrics import instruction_metrics
-from lanro.relabel.hipss.sequences import SequenceBatcher, contact_sequences
-from lanro.relabel.hipss.training import HipssTrainConfig, predict, train_hipss
+from lanro.hipss.metrics import instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, contact_sequences
+from lanro.hipss.training import HipssTrainConfig, predict, train_hipss
 
 
 @pytest.mark.slow

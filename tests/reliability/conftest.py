@@ -24,8 +24,8 @@ def inputs(tmp_path_factory) -> Path:
     ``color`` (3 Color episodes), ``def-expert`` (14 expert episodes), a 2-update offline run ``run``
     and a HIPSS model ``hipss``."""
     from lanro.datasets.reader import LanroDataset
-    from lanro.relabel.hipss.checkpoint import save_checkpoint
-    from lanro.relabel.hipss.training import HipssTrainConfig, train_hipss
+    from lanro.hipss.checkpoint import save_checkpoint
+    from lanro.hipss.training import HipssTrainConfig, train_hipss
     from lanro.train.cli import main as train
 
     root = tmp_path_factory.mktemp("reliability")

@@ -151,7 +151,7 @@ def interrupt(*args, **kwargs):
 
 
 INTERRUPTS = {  # where the Ctrl-C lands (a function the command calls mid-work), and what it says
-    "collect": ("lanro.collect.collector.rollout", "nothing was written"),
+    "collect": ("lanro.collect.episodes.rollout", "nothing was written"),
     "relabel": ("lanro.relabel.pipeline.relabelled_record", "was not created"),
     "merge": ("lanro.datasets.writer.DatasetWriter.add", "nothing was written"),
     "export": ("lanro.datasets.export_minari.spaces_json", "nothing was written"),

@@ -15,12 +15,12 @@ from lanro.atomic import temporary_sibling
 from lanro.collect.cli import main as collect_cli
 from lanro.collect.collector import collect, partial_dir, prepare, run_shards, shard_plan
 from lanro.collect.config import CollectConfig
-from lanro.collect.shards import checksum_path, shard_path
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.relabel.cli import main as relabel
+from lanro.runtime.run_dir import RunDirectory
+from lanro.runtime.shards import checksum_path, shard_path
 from lanro.train.cli import main as train
-from lanro.train.run_dir import RunDirectory
 from tests.reliability.checks import hidden_leftovers, refused
 
 CONFIG = CollectConfig(mode="default", episodes=12, policy="mixed", seed=31, hindsight_prob=1.0)
@@ -118,7 +118,7 @@ def test_a_shard_of_other_episodes_is_refused(work):
     arrays["seeds"] = arrays["seeds"] + 1
     with open(shard, "wb") as handle:
         np.savez(handle, **arrays)
-    from lanro.collect.shards import _sha256
+    from lanro.runtime.shards import _sha256
 
     checksum_path(shard).write_text(_sha256(shard))  # checksum forged as well
     with pytest.raises(DatasetError, match="holds other episodes"):

@@ -14,8 +14,8 @@ import pytest
 
 from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CollectConfig
+from lanro.runtime.run_dir import RunDirectory
 from lanro.train.cli import main as train
-from lanro.train.run_dir import RunDirectory
 from tests.reliability.checks import error_lines
 
 # 120 episodes in 15 shards: the signal comes after the first, with seconds of work left

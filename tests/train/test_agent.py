@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from lanro.train.agent import LcsacAgent, SacConfig, Sizes
-from lanro.train.batch import Batch
-from lanro.train.networks import Actor, Critic, Instructions, LanguageEncoder, encode_together
-from lanro.train.policy_value import policy_value
+from lanro.agent.batch import Batch
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.agent.networks import Actor, Critic, Instructions, LanguageEncoder, encode_together
+from lanro.agent.policy_value import policy_value
 
 SIZES = Sizes(observation=10, action=3, vocabulary=9)
 

@@ -4,9 +4,9 @@ import pytest
 import torch
 from torch import nn
 
-from lanro.train.grouped_gru import grouped_gru
-from lanro.train.networks import last_words
-from lanro.train.squashed_gaussian import _SquashedSample, squashed_sample
+from lanro.agent.grouped_gru import grouped_gru
+from lanro.agent.networks import last_words
+from lanro.agent.squashed_gaussian import _SquashedSample, squashed_sample
 
 PADDED = torch.tensor([[8, 7, 5, 6], [4, 7, 3, 0], [4, 2, 0, 0], [8, 7, 1, 6], [5, 0, 0, 0]])
 FULL = torch.tensor([[8, 7, 5, 6], [8, 7, 1, 6], [4, 7, 3, 6]])

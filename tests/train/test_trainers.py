@@ -4,11 +4,11 @@ import json
 
 import pytest
 
+from lanro.agent.checkpoint import load_agent
 from lanro.datasets.reader import LanroDataset
-from lanro.train.checkpoint import load_agent
+from lanro.runtime.evaluation import wilson_interval
+from lanro.runtime.run_dir import RunDirectory
 from lanro.train.cli import main
-from lanro.train.evaluation import wilson_interval
-from lanro.train.run_dir import RunDirectory
 
 OFFLINE = [
     "--steps",

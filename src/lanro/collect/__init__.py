@@ -1,1 +1,1 @@
-"""Data collection: rollouts of scripted (and later learned) policies into datasets."""
+"""``lanro-collect``: rollouts of scripted or trained policies into datasets (docs/datasets.md)."""

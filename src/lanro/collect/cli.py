@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.atomic import check_own_place, check_separate
-from lanro.cluster import BACKENDS, ClusterError
 from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
 from lanro.commands import (
@@ -26,8 +26,8 @@ from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
 from lanro.env.reach import MAX_OBJECTS
 from lanro.progress import progress_bar
-from lanro.train.checkpoint import AgentCheckpointError
-from lanro.train.run_dir import RunError
+from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.run_dir import RunError
 
 PROG = "lanro-collect"
 NOISE_POLICIES = ("noisy-expert", "mixed")  # the policies --noise, --epsilon, --wrong-object-prob shape
@@ -129,8 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def checkpoint_fingerprint(path: str) -> str:
     """The policy fingerprint of a run or checkpoint (it enters the dataset's content)."""
-    from lanro.eval.policy_eval import resolve_checkpoint
-    from lanro.train.checkpoint import load_agent
+    from lanro.agent.checkpoint import load_agent
+    from lanro.runtime.run_dir import resolve_checkpoint
 
     return load_agent(resolve_checkpoint(path))[1]["fingerprint"]
 

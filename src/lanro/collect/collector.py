@@ -15,22 +15,21 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from lanro import __version__, locking
-from lanro.cluster import check_backend
-from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig, episode_seed
-from lanro.collect.rollout import rollout
-from lanro.collect.shards import load_shard, save_shard, shard_is_intact, shard_path
+from lanro.collect.config import CollectConfig
+from lanro.collect.episodes import EpisodeSource, Progress, check_shard, run_shard
+from lanro.collect.ray_backend import run_shards_ray
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import Shapes
 from lanro.datasets.writer import DatasetWriter, check_new_dataset
-from lanro.env import LanroEnv, Mode, ObservationLayout
+from lanro.env import Mode, ObservationLayout
 from lanro.env.language import Language
-from lanro.env.policies import make_policy
 from lanro.env.robot import ACTION_SIZE
-from lanro.worker_loop import serve
+from lanro.runtime.cluster import check_backend, ray_session
+from lanro.runtime.shards import load_shard, shard_is_intact, shard_path
+from lanro.runtime.worker_loop import serve
 
 STATE_FILE = "collect.json"
-Progress = Callable[[bool, bool], None]  # called per finished episode with (success, expert signal)
 
 
 @dataclass
@@ -86,66 +85,6 @@ def shard_plan(episodes: int, shard_size: int) -> list[tuple[int, int]]:
 def default_shard_size(episodes: int) -> int:
     """Small enough to spread over workers and lose little on a crash, large enough to amortise."""
     return max(5, min(100, -(-episodes // 16)))
-
-
-def checkpoint_policy(path: str, env: LanroEnv):
-    """A trained LCSAC policy (stochastic, seeded per episode) that reads this env's instructions."""
-    from lanro.eval.policy_eval import MappedPolicy, VocabularyMapping, resolve_checkpoint
-    from lanro.train.checkpoint import AgentCheckpointError, load_agent
-    from lanro.train.policy import AgentPolicy
-
-    agent, meta = load_agent(resolve_checkpoint(path))
-    if agent.sizes.observation != env.layout.size:
-        raise AgentCheckpointError(
-            f"the checkpoint {path} expects {agent.sizes.observation} observation values, this mode gives "
-            f"{env.layout.size}: collect in the mode and object count it was trained with"
-        )
-    mapping = VocabularyMapping(env.language.vocabulary, meta["vocabulary"], env.language.mode)
-    return MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=False), mapping)
-
-
-class EpisodeSource:
-    """One env and policy, rolling out episodes of a config by index."""
-
-    def __init__(self, config: CollectConfig) -> None:
-        self.config = config
-        self.env = LanroEnv(**config.env_kwargs())
-        if config.policy == CHECKPOINT_POLICY:
-            self.policy = checkpoint_policy(config.checkpoint, self.env)
-        else:
-            self.policy = make_policy(
-                config.policy, self.env.layout, self.env.language, **config.policy_kwargs()
-            )
-
-    def episode(self, index: int) -> EpisodeRecord:
-        """Episode ``index`` of the collection (its seed depends on the index alone)."""
-        return rollout(
-            self.env, self.policy, episode_seed(self.config.seed, index), camera=self.config.camera
-        )
-
-    def close(self) -> None:
-        """Free the env."""
-        self.env.close()
-
-
-def check_shard(records: list[EpisodeRecord], config: CollectConfig, first: int, count: int) -> None:
-    """Raise DatasetError unless a shard holds episodes ``first .. first + count - 1`` of ``config``."""
-    seeds = [record.seed for record in records]
-    if seeds != [episode_seed(config.seed, index) for index in range(first, first + count)]:
-        raise DatasetError(
-            f"the saved shard of episodes {first}-{first + count - 1} holds other episodes: "
-            "pass --overwrite to start the collection over"
-        )
-
-
-def run_shard(source: EpisodeSource, directory: Path, first: int, count: int, progress: Progress) -> None:
-    """Roll out one shard and save it atomically."""
-    records = []
-    for index in range(first, first + count):
-        record = source.episode(index)
-        records.append(record)
-        progress(record.is_success, record.hindsight_step >= 0)
-    save_shard(shard_path(directory, first), records)
 
 
 def _worker(config: dict, directory: str, tasks: mp.Queue, events: mp.Queue, parent: int) -> None:
@@ -327,8 +266,6 @@ def collect(
     EpisodeSource(config).close()  # the env and policy can be built: a bad checkpoint fails here
     with locking.exclusive(partial_dir(out), "a collection", shown=out):
         if backend == "ray":  # reach the cluster before anything is written
-            from lanro.cluster import ray_session
-
             with ray_session(address, num_cpus=workers):
                 return _collect(config, out, workers, resume, overwrite, progress, backend, address)
         return _collect(config, out, workers, resume, overwrite, progress, backend, address)
@@ -417,8 +354,6 @@ def _collect_into(
         write_ready()  # shards kept from an interrupted run
         report = progress or (lambda ok, sig: None)
         if backend == "ray":
-            from lanro.collect.ray_backend import run_shards_ray
-
             run_shards_ray(config, shards, todo, workers, report, write_ready, address)
         else:
             run_shards(config, shards, todo, workers, report, write_ready)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
 from lanro.env.registration import paper_env_id
@@ -82,8 +80,3 @@ class CollectConfig:
     def from_dict(cls, payload: dict) -> CollectConfig:
         """Inverse of :meth:`to_dict`."""
         return cls(**payload)
-
-
-def episode_seed(base_seed: int, index: int) -> int:
-    """Seed of episode ``index``: a function of the base seed and the index only, never of workers."""
-    return int(np.random.SeedSequence([base_seed, index]).generate_state(1, np.uint32)[0])

@@ -7,11 +7,11 @@ and writes the shards into the dataset in episode order, so the dataset has the 
 collection with the same arguments.
 
 Failures: an actor whose process dies (a crash, a preempted node) is restarted (up to
-``lanro.cluster.RESTARTS`` times) and its shard rolled out again, and so is a shard whose saving failed
-with an ``OSError`` (a shared filesystem's hiccup); a shard file is only ever replaced whole, by the
-same episodes, so nothing is duplicated or lost. Any other
-error inside a shard (a bug, a bad checkpoint) would fail again: it stops the collection, and
-``--resume`` keeps every shard already saved.
+``lanro.runtime.cluster.RESTARTS`` times) and its shard rolled out again, and so is a shard whose
+saving failed with an ``OSError`` (a shared filesystem's hiccup); a shard file is only ever replaced
+whole, by the same episodes, so nothing is duplicated or lost. Any other error inside a shard (a
+bug, a bad checkpoint) would fail again: it stops the collection, and ``--resume`` keeps every shard
+already saved.
 """
 
 from __future__ import annotations
@@ -20,23 +20,20 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from lanro.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
 from lanro.collect.config import CollectConfig
+from lanro.collect.episodes import EpisodeSource, run_shard
+from lanro.runtime.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
 
 
 class ShardCollector:
     """A Ray actor: one env and policy, rolling out shards of a collection."""
 
     def __init__(self, config: dict) -> None:
-        from lanro.collect.collector import EpisodeSource
-
         single_threaded_worker()
         self.source = EpisodeSource(CollectConfig.from_dict(config))
 
     def collect(self, directory: str, first: int, count: int) -> list[tuple[bool, bool]]:
         """Roll out and save shard (first, count); return (success, expert signal) per episode."""
-        from lanro.collect.collector import run_shard
-
         outcomes: list[tuple[bool, bool]] = []
         run_shard(self.source, Path(directory), first, count, lambda ok, sig: outcomes.append((ok, sig)))
         return outcomes

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from collections import Counter
 from pathlib import Path
@@ -13,30 +12,10 @@ from lanro.atomic import check_own_place, check_separate
 from lanro.commands import LanroArgumentParser, run_command
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.paths import DEFAULT_ROOT, ROOT_VARIABLE, data_root, resolve
 from lanro.datasets.reader import LanroDataset
 
 PROG = "lanro-data"
-
-ROOT_VARIABLE = "LANRO_DATA_ROOT"
-DEFAULT_ROOT = "data"
-
-
-def data_root(option: str | None) -> Path:
-    """The shared data root: ``--root``, else ``$LANRO_DATA_ROOT``, else ``./data``."""
-    return Path(option or os.environ.get(ROOT_VARIABLE) or DEFAULT_ROOT)
-
-
-def resolve(name_or_path: str, root: Path) -> Path:
-    """A dataset given by path, or by its name under the data root."""
-    path = Path(name_or_path)
-    if path.is_dir():
-        return path
-    candidate = root / name_or_path
-    if candidate.is_dir():
-        return candidate
-    raise DatasetError(
-        f"no dataset {name_or_path!r}: not a directory, and not a name under the data root {root}"
-    )
 
 
 def scan(root: Path) -> list[LanroDataset]:

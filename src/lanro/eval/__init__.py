@@ -1,1 +1,2 @@
-"""Evaluation of trained models: HIPSS instruction predictors (policies follow with the trainer)."""
+"""``lanro-eval``: trained policies and HIPSS models measured, runs compared and plotted
+(docs/evaluation.md)."""

@@ -9,8 +9,8 @@ import argparse
 import json
 from pathlib import Path
 
+from lanro.agent.checkpoint import AgentCheckpointError, load_agent
 from lanro.atomic import check_own_place, check_separate
-from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
@@ -21,19 +21,19 @@ from lanro.commands import (
     run_main,
     seed_value,
 )
-from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.paths import data_root, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.eval.compare import group, load_curve, markdown_table, plot
 from lanro.eval.hipss_eval import evaluate_hipss
 from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
-from lanro.relabel.hipss.checkpoint import CheckpointError, load_checkpoint
-from lanro.relabel.hipss.metrics import format_metrics
-from lanro.relabel.hipss.training import torch_threads
-from lanro.train.checkpoint import AgentCheckpointError, load_agent
-from lanro.train.run_dir import RunError
+from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
+from lanro.hipss.metrics import format_metrics
+from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.run_dir import RunError
+from lanro.threads import torch_threads
 
 PROG = "lanro-eval"
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lanro.train.run_dir import RunDirectory, RunError
+from lanro.runtime.run_dir import RunDirectory, RunError
 
 METHOD_NAMES = {"none": "LCSAC", "heir": "HEIR", "hipss": "HIPSS", "heir+hipss": "HEIR+HIPSS"}
 

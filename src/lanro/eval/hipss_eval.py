@@ -14,11 +14,11 @@ import time
 import numpy as np
 
 from lanro.datasets.reader import LanroDataset
-from lanro.relabel.hipss.checkpoint import HipssCheckpoint
-from lanro.relabel.hipss.grammar import COLOUR, SHAPE
-from lanro.relabel.hipss.metrics import confusion, instruction_metrics
-from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences, contact_sequences, success_sequences
-from lanro.relabel.hipss.training import predict
+from lanro.hipss.checkpoint import HipssCheckpoint
+from lanro.hipss.grammar import COLOUR, SHAPE
+from lanro.hipss.metrics import confusion, instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, Sequences, contact_sequences, success_sequences
+from lanro.hipss.training import predict
 
 
 def _measure(checkpoint: HipssCheckpoint, dataset: LanroDataset, sequences: Sequences) -> dict:

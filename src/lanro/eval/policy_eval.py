@@ -12,99 +12,23 @@ from pathlib import Path
 
 import numpy as np
 
-from lanro.cluster import check_backend
-from lanro.collect.config import episode_seed
-from lanro.collect.rollout import rollout
+from lanro.agent.checkpoint import AgentCheckpointError, load_agent
+from lanro.agent.policy import AgentPolicy, MappedPolicy, PolicySnapshot, VocabularyMapping
 from lanro.env import LanroEnv
 from lanro.env.modes import Mode
 from lanro.eval.video import record_videos
-from lanro.train.checkpoint import AgentCheckpointError, load_agent
-from lanro.train.evaluation import EVAL_SEED_BASE, EvalResult
-from lanro.train.policy import AgentPolicy
-from lanro.train.run_dir import RunDirectory
-
-
-def verify_checkpoint(directory: Path) -> None:
-    """Check a run checkpoint directory (``checkpoints/latest``) against its sealed manifest."""
-    run = RunDirectory(directory.parent.parent)
-    if run.latest.resolve() != directory.resolve():
-        run = _Detached(directory)
-    run.progress()
-
-
-class _Detached(RunDirectory):
-    """A checkpoint directory outside its run (copied elsewhere): checked the same way."""
-
-    def __init__(self, checkpoint: Path) -> None:
-        super().__init__(checkpoint.parent)
-        self._checkpoint = checkpoint
-
-    @property
-    def latest(self) -> Path:
-        """The checkpoint itself."""
-        return self._checkpoint
-
-
-def policy_eval_seed(seed: int, index: int) -> int:
-    """Seed of evaluation episode ``index`` of seed set ``seed`` (disjoint from training seeds)."""
-    return episode_seed(EVAL_SEED_BASE + 7919 + seed, index)
-
-
-def resolve_checkpoint(path: str | Path) -> Path:
-    """A run directory (its latest checkpoint, verified against its manifest) or a checkpoint
-    directory."""
-    path = Path(path)
-    if (path / "config.json").is_file() and RunDirectory(path).has_checkpoint():
-        run = RunDirectory(path)
-        run.progress()  # every file of the checkpoint as it was written, or a RunError
-        return run.agent_path
-    for checkpoint, agent in ((path, path / "agent"), (path.parent, path)):
-        if (checkpoint / "progress.json").is_file() and (agent / "agent.json").is_file():
-            verify_checkpoint(checkpoint)  # a run's checkpoint (or its agent/): its manifest, checked
-            return agent
-    return path
-
-
-class VocabularyMapping:
-    """Re-encodes the environment's instruction tokens into the policy's vocabulary."""
-
-    def __init__(self, env_vocabulary: tuple[str, ...], policy_vocabulary: list[str], mode: Mode) -> None:
-        missing = sorted(set(env_vocabulary) - set(policy_vocabulary))
-        if missing:
-            raise AgentCheckpointError(
-                f"the policy's vocabulary lacks the {mode.value} words {', '.join(missing)}: "
-                "evaluate it on the mode it was trained in, or train on this mode"
-            )
-        index = {word: i for i, word in enumerate(policy_vocabulary)}
-        self.table = np.array([index[word] for word in env_vocabulary], dtype=np.int64)
-
-    def __call__(self, tokens: np.ndarray) -> np.ndarray:
-        """The same words as policy tokens."""
-        return self.table[np.asarray(tokens, dtype=np.int64)]
-
-
-class MappedPolicy:
-    """An :class:`AgentPolicy` fed re-encoded instructions."""
-
-    def __init__(self, policy: AgentPolicy, mapping: VocabularyMapping) -> None:
-        self.policy, self.mapping = policy, mapping
-
-    def reset(self, observation: dict, seed: int | None = None) -> None:
-        """Reset the wrapped policy."""
-        self.policy.reset(observation, seed)
-
-    def act(self, observation: dict) -> np.ndarray:
-        """Act on the re-encoded observation."""
-        return self.policy.act({**observation, "instruction": self.mapping(observation["instruction"])})
+from lanro.runtime.cluster import check_backend
+from lanro.runtime.evaluation import EvalResult
+from lanro.runtime.ray_workers import RayRolloutWorkers
+from lanro.runtime.rollout import rollout
+from lanro.runtime.run_dir import resolve_checkpoint
+from lanro.runtime.seeds import policy_eval_seed
 
 
 def ray_rollouts(
     agent, meta: dict, env_kwargs: dict, seeds: list[int], address: str | None, workers: int | None
 ) -> list:
     """Deterministic episodes of ``agent`` for ``seeds``, rolled out on Ray actors."""
-    from lanro.train.ray_workers import RayRolloutWorkers
-    from lanro.train.workers import PolicySnapshot
-
     vocabularies = (tuple(meta["vocabulary"]), Mode.parse(env_kwargs["mode"]))
     with RayRolloutWorkers(
         workers, env_kwargs, agent.sizes, agent.config.one_hot, address, vocabularies

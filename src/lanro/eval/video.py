@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from lanro.collect.rollout import rollout
 from lanro.env import LanroEnv
+from lanro.runtime.rollout import rollout
 
 VIDEO_FPS = 25
 

@@ -21,18 +21,19 @@ from lanro.commands import (
     run_main,
     seed_value,
 )
-from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.paths import data_root, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
+from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
+from lanro.hipss.metrics import format_metrics, instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, success_sequences
+from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
 from lanro.progress import progress_bar
 from lanro.relabel.hindsight import RelabelConfig
-from lanro.relabel.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
-from lanro.relabel.hipss.metrics import format_metrics, instruction_metrics
-from lanro.relabel.hipss.sequences import SequenceBatcher, success_sequences
-from lanro.relabel.hipss.training import HipssTrainConfig, TrainedHipss, predict, torch_threads, train_hipss
 from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
 from lanro.relabel.strategies import DEFAULT_K, REWARD_ACHIEVED, REWARD_OTHER, Strategy
+from lanro.threads import torch_threads
 
 DEFAULT_GATE = 0.7
 PROG = "lanro-relabel"

@@ -19,12 +19,12 @@ from lanro import __version__
 from lanro.datasets import schema as s
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
+from lanro.hipss.checkpoint import HipssCheckpoint
+from lanro.hipss.metrics import instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, contact_sequences
+from lanro.hipss.training import predict
 from lanro.relabel.heir import expert_hindsight
 from lanro.relabel.hindsight import Hindsight, RelabelConfig, relabelled_record
-from lanro.relabel.hipss.checkpoint import HipssCheckpoint
-from lanro.relabel.hipss.metrics import instruction_metrics
-from lanro.relabel.hipss.sequences import SequenceBatcher, contact_sequences
-from lanro.relabel.hipss.training import predict
 
 HEIR, HIPSS = "heir", "hipss"
 METHODS = (HEIR, HIPSS)

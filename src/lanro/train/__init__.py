@@ -1,1 +1,2 @@
-"""Language-conditioned SAC (LCSAC): one agent, an offline and an online trainer (SPEC §4)."""
+"""``lanro-train``: the offline and online LCSAC trainers (docs/training.md); the agent itself is
+``lanro.agent``."""

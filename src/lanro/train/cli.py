@@ -10,8 +10,9 @@ import time
 from pathlib import Path
 
 from lanro import locking
+from lanro.agent.checkpoint import AgentCheckpointError
+from lanro.agent.lcsac import SacConfig
 from lanro.atomic import check_own_place, check_separate
-from lanro.cluster import BACKENDS, ClusterError
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
@@ -27,21 +28,20 @@ from lanro.commands import (
     run_command,
     seed_value,
 )
-from lanro.datasets.cli import data_root, resolve
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.paths import data_root, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
+from lanro.hipss.checkpoint import CheckpointError
 from lanro.progress import progress_bar
-from lanro.relabel.hipss.checkpoint import CheckpointError
 from lanro.relabel.strategies import Strategy
-from lanro.train.agent import SacConfig
-from lanro.train.checkpoint import AgentCheckpointError
+from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
 from lanro.train.offline import OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
-from lanro.train.run_dir import RunDirectory, RunError
 
 PROG = "lanro-train"
 # The paper's settings (SPEC §4): 16 workers, one critic, 1 M replay, epochs per mode.

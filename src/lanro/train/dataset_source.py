@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from lanro.agent.batch import Batch
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
-from lanro.train.batch import Batch
 
 MUST_AGREE = ("mode", "vocabulary", "observation_size", "num_objects")
 

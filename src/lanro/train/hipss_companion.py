@@ -15,9 +15,9 @@ import numpy as np
 from lanro.datasets.episode import NO_STEP
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
-from lanro.relabel.hipss.model import HipssModel
-from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences
-from lanro.relabel.hipss.training import HipssTrainConfig, predict, train_on_sequences
+from lanro.hipss.model import HipssModel
+from lanro.hipss.sequences import SequenceBatcher, Sequences
+from lanro.hipss.training import HipssTrainConfig, predict, train_on_sequences
 from lanro.train.replay import EpisodeReplay
 
 MIN_TRAIN_EPISODES = 40

@@ -8,15 +8,16 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from lanro.agent.checkpoint import load_agent, save_agent
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.agent.policy import AgentPolicy
 from lanro.datasets.reader import LanroDataset
 from lanro.env import LanroEnv
-from lanro.relabel.hipss.training import torch_threads
-from lanro.train.agent import LcsacAgent, SacConfig, Sizes
-from lanro.train.checkpoint import load_agent, save_agent
+from lanro.runtime.evaluation import evaluate
+from lanro.runtime.run_dir import RunDirectory
+from lanro.runtime.seeds import evaluation_seeds
+from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
-from lanro.train.evaluation import evaluate, evaluation_seeds
-from lanro.train.policy import AgentPolicy
-from lanro.train.run_dir import RunDirectory
 
 
 @dataclass(frozen=True)

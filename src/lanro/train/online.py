@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lanro.cluster import check_backend
-from lanro.collect.config import episode_seed
-from lanro.collect.shards import load_shard, save_shard, shard_path
+from lanro.agent.checkpoint import load_agent, save_agent
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
@@ -32,17 +31,18 @@ from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.registration import paper_env_id
-from lanro.relabel.hipss.checkpoint import load_checkpoint, save_checkpoint
-from lanro.relabel.hipss.training import torch_threads
+from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.relabel.strategies import Strategy
-from lanro.train.agent import LcsacAgent, SacConfig, Sizes
-from lanro.train.checkpoint import load_agent, save_agent
-from lanro.train.evaluation import EvalResult, evaluation_seeds
+from lanro.runtime.cluster import check_backend
+from lanro.runtime.evaluation import EvalResult
+from lanro.runtime.ray_workers import RayRolloutWorkers
+from lanro.runtime.run_dir import RunDirectory, RunError
+from lanro.runtime.seeds import episode_seed, evaluation_seeds
+from lanro.runtime.shards import load_shard, save_shard, shard_path
+from lanro.runtime.workers import PolicySnapshot, RolloutWorkers
+from lanro.threads import torch_threads
 from lanro.train.hipss_companion import HipssCompanion
-from lanro.train.ray_workers import RayRolloutWorkers
 from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
-from lanro.train.run_dir import RunDirectory, RunError
-from lanro.train.workers import PolicySnapshot, RolloutWorkers
 
 HINDSIGHT_MODES = ("none", "heir", "hipss", "heir+hipss")
 RECORD_SHARDS = "record-shards"

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
 from lanro.relabel.strategies import REWARD_ACHIEVED, REWARD_OTHER, Strategy, relabel_rewards, sample_steps
-from lanro.train.batch import Batch
 
 
 @dataclass(frozen=True)

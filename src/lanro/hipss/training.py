@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -21,11 +20,12 @@ from torch import nn
 from lanro.datasets.reader import LanroDataset
 from lanro.env.language import PAD_TOKEN, Language
 from lanro.env.layout import ObservationLayout
-from lanro.relabel.hipss.augment import SymmetryAugmenter
-from lanro.relabel.hipss.grammar import slot_mask
-from lanro.relabel.hipss.metrics import instruction_metrics
-from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
-from lanro.relabel.hipss.sequences import SequenceBatcher, Sequences, split, success_sequences
+from lanro.hipss.augment import SymmetryAugmenter
+from lanro.hipss.grammar import slot_mask
+from lanro.hipss.metrics import instruction_metrics
+from lanro.hipss.model import HipssArchitecture, HipssModel
+from lanro.hipss.sequences import SequenceBatcher, Sequences, split, success_sequences
+from lanro.threads import torch_threads
 
 PREDICT_BATCH = 512
 MIN_SEQUENCES = 10
@@ -64,17 +64,6 @@ class TrainedHipss:
     train_episodes: int
     validation_episodes: int
     history: list[dict] = field(default_factory=list)
-
-
-@contextmanager
-def torch_threads(count: int) -> Iterator[None]:
-    """Run with ``count`` intra-op threads, restoring the previous setting afterwards."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(count)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 def predict(

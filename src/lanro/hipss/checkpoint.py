@@ -20,7 +20,7 @@ from lanro.atomic import ReplaceRefused, check_replaceable, write_directory, wri
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.file_hashes import record_problem, sealed
-from lanro.relabel.hipss.model import HipssArchitecture, HipssModel
+from lanro.hipss.model import HipssArchitecture, HipssModel
 
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "hipss.json"

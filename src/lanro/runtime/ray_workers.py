@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from contextlib import ExitStack
 
-from lanro.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
+from lanro.agent.lcsac import Sizes
+from lanro.agent.policy import MappedPolicy, PolicySnapshot, VocabularyMapping
 from lanro.datasets.episode import EpisodeRecord
-from lanro.train.agent import Sizes
-from lanro.train.workers import PolicySnapshot
+from lanro.env import LanroEnv
+from lanro.runtime.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
+from lanro.runtime.rollout import rollout
 
 
 class EpisodeActor:
@@ -23,8 +25,6 @@ class EpisodeActor:
     def __init__(
         self, env_kwargs: dict, sizes: dict, one_hot: bool, vocabularies: tuple | None = None
     ) -> None:
-        from lanro.env import LanroEnv
-
         single_threaded_worker()
         self.env = LanroEnv(**env_kwargs)
         self.sizes, self.one_hot, self.vocabularies = Sizes(**sizes), one_hot, vocabularies
@@ -33,12 +33,8 @@ class EpisodeActor:
         self, snapshot: PolicySnapshot, jobs: list[tuple[int, int]], deterministic: bool
     ) -> list[tuple[int, EpisodeRecord]]:
         """Roll out ``jobs`` (episode index, seed)."""
-        from lanro.collect.rollout import rollout
-
         policy = snapshot.policy(self.sizes, self.one_hot, deterministic)
         if self.vocabularies is not None:
-            from lanro.eval.policy_eval import MappedPolicy, VocabularyMapping
-
             policy_vocabulary, mode = self.vocabularies
             mapping = VocabularyMapping(self.env.language.vocabulary, list(policy_vocabulary), mode)
             policy = MappedPolicy(policy, mapping)
@@ -47,7 +43,7 @@ class EpisodeActor:
 
 class RayRolloutWorkers:
     """``count`` Ray actors (default: one per cluster CPU) with the interface of
-    :class:`lanro.train.workers.RolloutWorkers`."""
+    :class:`lanro.runtime.workers.RolloutWorkers`."""
 
     def __init__(
         self,

@@ -14,7 +14,7 @@ import numpy as np
 
 from lanro.env.language import Language
 from lanro.env.layout import OBJECT_DYNAMIC_SIZE, ObservationLayout
-from lanro.relabel.hipss.grammar import COLOUR
+from lanro.hipss.grammar import COLOUR
 
 
 class SymmetryAugmenter:

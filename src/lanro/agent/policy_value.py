@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from lanro.train.networks import Critic
+from lanro.agent.networks import Critic
 
 _relu_backward = torch.ops.aten.threshold_backward  # the gradient autograd gives ReLU: zero where out <= 0
 

@@ -20,10 +20,10 @@ from dataclasses import asdict, dataclass
 import torch
 import torch.nn.functional as F
 
-from lanro.train.batch import Batch
-from lanro.train.networks import Actor, Critics, Instructions, encode_together, squashed_sample
-from lanro.train.normaliser import ObservationNormaliser
-from lanro.train.policy_value import policy_value
+from lanro.agent.batch import Batch
+from lanro.agent.networks import Actor, Critics, Instructions, encode_together, squashed_sample
+from lanro.agent.normaliser import ObservationNormaliser
+from lanro.agent.policy_value import policy_value
 
 
 @dataclass(frozen=True)

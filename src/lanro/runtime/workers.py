@@ -10,45 +10,17 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
-from dataclasses import dataclass
 
-import numpy as np
 import torch
 
-from lanro.collect.rollout import rollout
+from lanro.agent.lcsac import Sizes
+from lanro.agent.policy import PolicySnapshot
 from lanro.datasets.episode import EpisodeRecord
 from lanro.env import LanroEnv
-from lanro.train.agent import Sizes
-from lanro.train.networks import Actor
-from lanro.train.normaliser import ObservationNormaliser
-from lanro.train.policy import AgentPolicy
-from lanro.worker_loop import serve
+from lanro.runtime.rollout import rollout
+from lanro.runtime.worker_loop import serve
 
 RESULT_TIMEOUT_S = 600.0
-
-
-@dataclass(frozen=True)
-class PolicySnapshot:
-    """What a worker needs to act: actor weights and normaliser statistics, as numpy arrays."""
-
-    actor: dict[str, np.ndarray]
-    normaliser: dict[str, np.ndarray]
-
-    @classmethod
-    def of(cls, actor: Actor, normaliser: ObservationNormaliser) -> PolicySnapshot:
-        """Copy the current weights."""
-        return cls(
-            actor={k: v.detach().numpy().copy() for k, v in actor.state_dict().items()},
-            normaliser={k: v.numpy().copy() for k, v in normaliser.state().items()},
-        )
-
-    def policy(self, sizes: Sizes, one_hot: bool, deterministic: bool) -> AgentPolicy:
-        """An :class:`AgentPolicy` with these weights."""
-        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot)
-        actor.load_state_dict({k: torch.from_numpy(v) for k, v in self.actor.items()})
-        normaliser = ObservationNormaliser(sizes.observation)
-        normaliser.load_state({k: torch.from_numpy(v) for k, v in self.normaliser.items()})
-        return AgentPolicy(actor, normaliser, deterministic)
 
 
 def run_episodes(

@@ -8,11 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lanro.collect.config import episode_seed
-from lanro.collect.rollout import rollout
 from lanro.env import LanroEnv
+from lanro.runtime.rollout import rollout
 
-EVAL_SEED_BASE = 1_000_003  # evaluation episode seeds derive from this, never from a training seed
 Z_95 = 1.959964
 
 
@@ -67,11 +65,6 @@ class EvalResult:
             "eval_return": self.mean_return,
             "eval_wrong_contact": self.wrong_contact_rate,
         }
-
-
-def evaluation_seeds(count: int, round_index: int = 0) -> list[int]:
-    """Seeds of one evaluation round (the same every run, disjoint from training episode seeds)."""
-    return [episode_seed(EVAL_SEED_BASE + round_index, i) for i in range(count)]
 
 
 def evaluate(env: LanroEnv, policy, seeds: list[int]) -> EvalResult:

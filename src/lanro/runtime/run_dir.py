@@ -232,3 +232,39 @@ class RunDirectory:
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
+
+
+def verify_checkpoint(directory: Path) -> None:
+    """Check a run checkpoint directory (``checkpoints/latest``) against its sealed manifest."""
+    run = RunDirectory(directory.parent.parent)
+    if run.latest.resolve() != directory.resolve():
+        run = _Detached(directory)
+    run.progress()
+
+
+class _Detached(RunDirectory):
+    """A checkpoint directory outside its run (copied elsewhere): checked the same way."""
+
+    def __init__(self, checkpoint: Path) -> None:
+        super().__init__(checkpoint.parent)
+        self._checkpoint = checkpoint
+
+    @property
+    def latest(self) -> Path:
+        """The checkpoint itself."""
+        return self._checkpoint
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A run directory (its latest checkpoint, verified against its manifest) or a checkpoint
+    directory."""
+    path = Path(path)
+    if (path / "config.json").is_file() and RunDirectory(path).has_checkpoint():
+        run = RunDirectory(path)
+        run.progress()  # every file of the checkpoint as it was written, or a RunError
+        return run.agent_path
+    for checkpoint, agent in ((path, path / "agent"), (path.parent, path)):
+        if (checkpoint / "progress.json").is_file() and (agent / "agent.json").is_file():
+            verify_checkpoint(checkpoint)  # a run's checkpoint (or its agent/): its manifest, checked
+            return agent
+    return path

@@ -12,7 +12,7 @@ from collections import Counter
 import numpy as np
 
 from lanro.env.language import SHAPE_SYNONYMS, Language
-from lanro.relabel.hipss.grammar import ARTICLE, COLOUR, SHAPE, VERB, slot_mask
+from lanro.hipss.grammar import ARTICLE, COLOUR, SHAPE, VERB, slot_mask
 
 CANONICAL_SHAPE = {synonym: word for word, synonyms in SHAPE_SYNONYMS.items() for synonym in synonyms}
 

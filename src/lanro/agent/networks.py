@@ -12,8 +12,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lanro.train.grouped_gru import grouped_gru
-from lanro.train.squashed_gaussian import squashed_sample
+from lanro.agent.grouped_gru import grouped_gru
+from lanro.agent.squashed_gaussian import squashed_sample
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 OBS_FEATURES, LANGUAGE_FEATURES, HIDDEN = 128, 32, 256
@@ -119,7 +119,7 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
     """Features of ``instructions`` from each encoder, computed as one grouped GRU.
 
     The encoders' weights are stacked so that every GRU step is one batched matrix product for all of
-    them, with a hand-written backward pass (:func:`lanro.train.grouped_gru.grouped_gru`): the same
+    them, with a hand-written backward pass (:func:`lanro.agent.grouped_gru.grouped_gru`): the same
     function as calling each encoder (PyTorch's GRU equations, gate order r, z, n), with a fraction of
     the operations. Gradients reach each encoder's own parameters through the stacking; features of
     encoders that take no gradient (target critics) come out detached.
@@ -194,7 +194,7 @@ class Critic(nn.Module):
     (160 columns, with the bias) and ``head_action`` on the action features (128 columns). Their sum is
     the layer on the concatenation, initialised as one 288-wide layer. The split lets the SAC update
     compute the state block once and reuse it for the data action (:meth:`q_from`) and for the policy's
-    action (``lanro.train.policy_value``).
+    action (``lanro.agent.policy_value``).
     """
 
     def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):

@@ -15,9 +15,9 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save
 
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.atomic import write_directory, write_file
 from lanro.file_hashes import record_problem, sealed
-from lanro.train.agent import LcsacAgent, SacConfig, Sizes
 
 WEIGHTS_FILE, CONFIG_FILE = "agent.safetensors", "agent.json"
 FORMAT, VERSION = "lanro-lcsac", 2  # 2: agent.json sealed

@@ -1,0 +1,102 @@
+"""A trained LCSAC actor as a policy of the environment's interface (``reset(obs, seed)``,
+``act(obs)``), so every stage rolls it out with ``lanro.runtime.rollout``: :class:`AgentPolicy` acts,
+:class:`PolicySnapshot` carries its weights to worker processes and Ray actors, and
+:class:`MappedPolicy` re-encodes another mode's instructions into the policy's vocabulary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from lanro.agent.checkpoint import AgentCheckpointError
+from lanro.agent.lcsac import Sizes
+from lanro.agent.networks import Actor, Instructions
+from lanro.agent.normaliser import ObservationNormaliser
+from lanro.env.modes import Mode
+
+
+class AgentPolicy:
+    """Acts with an actor and a normaliser: sampled actions, or the mean with ``deterministic``."""
+
+    def __init__(self, actor: Actor, normaliser: ObservationNormaliser, deterministic: bool = False) -> None:
+        self.actor = actor
+        self.normaliser = normaliser
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(0)
+
+    def reset(self, observation: dict, seed: int | None = None) -> None:
+        """Seed the action noise for the episode."""
+        if seed is not None:
+            self.generator = torch.Generator().manual_seed(int(seed))
+
+    @torch.no_grad()
+    def act(self, observation: dict) -> np.ndarray:
+        """One action in [-1, 1]^A for one observation dict."""
+        obs = self.normaliser.normalise(
+            torch.as_tensor(observation["observation"], dtype=torch.float32)[None]
+        )
+        tokens = Instructions(torch.as_tensor(observation["instruction"], dtype=torch.int64)[None])
+        if self.deterministic:
+            action = self.actor.deterministic(obs, tokens)
+        else:
+            action = self.actor.sample(obs, tokens, self.generator)[0]
+        return action[0].numpy()
+
+
+@dataclass(frozen=True)
+class PolicySnapshot:
+    """What a worker needs to act: actor weights and normaliser statistics, as numpy arrays."""
+
+    actor: dict[str, np.ndarray]
+    normaliser: dict[str, np.ndarray]
+
+    @classmethod
+    def of(cls, actor: Actor, normaliser: ObservationNormaliser) -> PolicySnapshot:
+        """Copy the current weights."""
+        return cls(
+            actor={k: v.detach().numpy().copy() for k, v in actor.state_dict().items()},
+            normaliser={k: v.numpy().copy() for k, v in normaliser.state().items()},
+        )
+
+    def policy(self, sizes: Sizes, one_hot: bool, deterministic: bool) -> AgentPolicy:
+        """An :class:`AgentPolicy` with these weights."""
+        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot)
+        actor.load_state_dict({k: torch.from_numpy(v) for k, v in self.actor.items()})
+        normaliser = ObservationNormaliser(sizes.observation)
+        normaliser.load_state({k: torch.from_numpy(v) for k, v in self.normaliser.items()})
+        return AgentPolicy(actor, normaliser, deterministic)
+
+
+class VocabularyMapping:
+    """Re-encodes the environment's instruction tokens into the policy's vocabulary."""
+
+    def __init__(self, env_vocabulary: tuple[str, ...], policy_vocabulary: list[str], mode: Mode) -> None:
+        missing = sorted(set(env_vocabulary) - set(policy_vocabulary))
+        if missing:
+            raise AgentCheckpointError(
+                f"the policy's vocabulary lacks the {mode.value} words {', '.join(missing)}: "
+                "evaluate it on the mode it was trained in, or train on this mode"
+            )
+        index = {word: i for i, word in enumerate(policy_vocabulary)}
+        self.table = np.array([index[word] for word in env_vocabulary], dtype=np.int64)
+
+    def __call__(self, tokens: np.ndarray) -> np.ndarray:
+        """The same words as policy tokens."""
+        return self.table[np.asarray(tokens, dtype=np.int64)]
+
+
+class MappedPolicy:
+    """An :class:`AgentPolicy` fed re-encoded instructions."""
+
+    def __init__(self, policy: AgentPolicy, mapping: VocabularyMapping) -> None:
+        self.policy, self.mapping = policy, mapping
+
+    def reset(self, observation: dict, seed: int | None = None) -> None:
+        """Reset the wrapped policy."""
+        self.policy.reset(observation, seed)
+
+    def act(self, observation: dict) -> np.ndarray:
+        """Act on the re-encoded observation."""
+        return self.policy.act({**observation, "instruction": self.mapping(observation["instruction"])})

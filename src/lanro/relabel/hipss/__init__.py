@@ -1,1 +1,0 @@
-"""HIPSS: predict the instruction an episode fulfilled from its state sequence (SPEC §3)."""
