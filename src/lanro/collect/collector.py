@@ -11,19 +11,18 @@ import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
-from lanro import __version__, locking
+from lanro import locking
 from lanro.collect.config import CollectConfig
 from lanro.collect.episodes import EpisodeSource, Progress, check_shard, run_shard
 from lanro.collect.ray_backend import run_shards_ray
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.provenance import Environment, dataset_metadata
 from lanro.datasets.schema import Shapes
 from lanro.datasets.writer import DatasetWriter, check_new_dataset
 from lanro.env import Mode, ObservationLayout
-from lanro.env.language import Language
 from lanro.env.robot import ACTION_SIZE
 from lanro.runtime.cluster import check_backend, ray_session
 from lanro.runtime.shards import load_shard, shard_is_intact, shard_path
@@ -165,27 +164,19 @@ def run_shards(
                 process.terminate()
 
 
-def content_metadata(config: CollectConfig) -> dict:
-    """The fingerprinted part of meta/lanro.json for a collected dataset."""
-    mode = Mode.parse(config.mode)
-    return {
-        "env_id": config.env_id,
-        "env_kwargs": config.env_kwargs(),
-        "mode": mode.value,
-        "num_objects": config.num_objects,
-        "vocabulary": list(Language(mode).vocabulary),
-        "observation_size": ObservationLayout(mode, config.num_objects).size,
-        "source": {
-            "kind": "collect",
-            "policy": config.policy,
-            "policy_kwargs": config.policy_kwargs(),
-            "seed": config.seed,
-            "episodes": config.episodes,
-            "episode_seeds": "SeedSequence([seed, episode_index]).generate_state(1, uint32)",
-            "camera": config.camera,
-        },
-        "parents": [],
+def collection_metadata(config: CollectConfig) -> dict:
+    """meta/lanro.json for a collected dataset."""
+    environment = Environment.build(config.env_id, config.env_kwargs(), config.mode, config.num_objects)
+    source = {
+        "kind": "collect",
+        "policy": config.policy,
+        "policy_kwargs": config.policy_kwargs(),
+        "seed": config.seed,
+        "episodes": config.episodes,
+        "episode_seeds": "SeedSequence([seed, episode_index]).generate_state(1, uint32)",
+        "camera": config.camera,
     }
+    return dataset_metadata(environment, source, "lanro-collect", config=config.to_dict())
 
 
 def _saved_state(state_file: Path) -> dict:
@@ -324,16 +315,7 @@ def _collect_into(
         action=ACTION_SIZE,
         images=((config.camera, config.camera_height, config.camera_width),) if config.camera else (),
     )
-    metadata = {
-        "content": content_metadata(config),
-        "created": {
-            "tool": f"lanro {__version__}",
-            "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
-            "command": "lanro-collect",
-            "config": config.to_dict(),
-        },
-    }
-    with DatasetWriter(out, shapes, metadata, overwrite=overwrite) as writer:
+    with DatasetWriter(out, shapes, collection_metadata(config), overwrite=overwrite) as writer:
         ready = {first for first, _ in plan if shard_is_intact(shard_path(shards, first))}
         written = 0
 
@@ -360,7 +342,7 @@ def _collect_into(
         if written != len(plan):
             raise RuntimeError(f"only {written} of {len(plan)} shards were collected")
         writer.close()
+        summary.fingerprint = writer.fingerprint
     shutil.rmtree(work, ignore_errors=True)
-    summary.fingerprint = json.loads((out / "meta" / "lanro.json").read_text())["fingerprint"]
     summary.seconds = time.perf_counter() - start
     return summary

@@ -37,8 +37,7 @@ def scan(root: Path) -> list[LanroDataset]:
 
 def lineage(dataset: LanroDataset, by_fingerprint: dict[str, str]) -> str:
     """How a dataset came about, naming its parents found in the same root."""
-    source = dataset.content.get("source", {})
-    parents = dataset.content.get("parents", [])
+    source, parents = dataset.source, dataset.parents
     if not parents:
         return f"collected ({source.get('policy', '?')}, seed {source.get('seed', '?')})"
     names = [
@@ -64,7 +63,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     for d in datasets:
         success = d.episodes["success"].mean()
         print(
-            f"{d.name:<24} {d.content['mode']:<11} {d.num_episodes:>8} {d.num_frames:>9} {success:>8.1%} "
+            f"{d.name:<24} {d.environment.mode:<11} {d.num_episodes:>8} {d.num_frames:>9} {success:>8.1%} "
             f"{d.fingerprint:<17} {lineage(d, by_fingerprint)}"
         )
     return 0
@@ -86,10 +85,10 @@ def summary(dataset: LanroDataset) -> dict:
     return {
         "path": str(dataset.path),
         "fingerprint": dataset.fingerprint,
-        "env_id": dataset.content.get("env_id"),
-        "mode": dataset.content.get("mode"),
+        "env_id": dataset.environment.env_id,
+        "mode": dataset.environment.mode,
         "source": dataset.content.get("source"),
-        "parents": dataset.content.get("parents", []),
+        "parents": dataset.parents,
         "episodes": dataset.num_episodes,
         "frames": dataset.num_frames,
         "original_episodes": int(original.sum()),

@@ -172,9 +172,9 @@ def _export(dataset: LanroDataset, root: Path, target: Path, dataset_id: str, im
             "dataset_id": dataset_id,
             "minari_version": MINARI_VERSION,
             "author": ["LANRO toolkit"],
-            "algorithm_name": dataset.content.get("source", {}).get("policy", "lanro"),
+            "algorithm_name": dataset.source.get("policy", "lanro"),
             "description": f"LANRO dataset {dataset.name} ({dataset.fingerprint}), "
-            f"mode {dataset.content['mode']}; "
+            f"mode {dataset.environment.mode}; "
             f"instruction tokens index the vocabulary {dataset.vocabulary}",
             "code_permalink": "https://github.com/knowledgetechnologyuhh/lanro-gym",
             "dataset_size": round((tmp / "data" / "main_data.hdf5").stat().st_size / 1e6, 1),

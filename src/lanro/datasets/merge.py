@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
 from pathlib import Path
 
-from lanro import __version__
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.provenance import check_compatible, dataset_metadata, environment_of, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 
-MUST_AGREE = ("env_id", "mode", "num_objects", "vocabulary", "observation_size")
 
-
-def check_compatible(datasets: list[LanroDataset]) -> None:
-    """Raise DatasetError naming the first property on which the datasets differ."""
+def check_mergeable(datasets: list[LanroDataset]) -> None:
+    """Raise DatasetError unless the datasets can be merged: the same features, compatible environments
+    (:func:`lanro.datasets.provenance.check_compatible`), none given twice."""
     if len(datasets) < 2:
         raise DatasetError("merge needs at least two datasets")
     first = datasets[0]
@@ -26,12 +24,7 @@ def check_compatible(datasets: list[LanroDataset]) -> None:
             raise DatasetError(
                 f"cannot merge {first.path} and {other.path}: their features differ ({differing})"
             )
-        for key in MUST_AGREE:
-            if first.content.get(key) != other.content.get(key):
-                raise DatasetError(
-                    f"cannot merge {first.path} and {other.path}: {key} differs "
-                    f"({first.content.get(key)!r} vs {other.content.get(key)!r})"
-                )
+    check_compatible(datasets, "merge")
     fingerprints = [d.fingerprint for d in datasets]
     if len(set(fingerprints)) != len(fingerprints):
         raise DatasetError("the same dataset is given twice (equal fingerprints): merge distinct datasets")
@@ -39,19 +32,16 @@ def check_compatible(datasets: list[LanroDataset]) -> None:
 
 def merge(datasets: list[LanroDataset], out: str | Path, overwrite: bool = False) -> Path:
     """Write the episodes of every dataset, in the given order, as a new dataset at ``out``."""
-    check_compatible(datasets)
+    check_mergeable(datasets)
     first = datasets[0]
-    content = {key: first.content[key] for key in (*MUST_AGREE, "env_kwargs") if key in first.content}
-    content["source"] = {"kind": "merge"}
-    content["parents"] = [{"name": d.name, "fingerprint": d.fingerprint, "how": "merge"} for d in datasets]
-    metadata = {
-        "content": content,
-        "created": {
-            "tool": f"lanro {__version__}",
-            "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
-            "command": "lanro-data merge",
-        },
-    }
+    environments = [environment_of(d) for d in datasets]
+    source: dict = {"kind": "merge"}
+    settings = [(e.env_id, e.env_kwargs) for e in environments]
+    if any(setting != settings[0] for setting in settings):
+        # e.g. with and without the expert signal: each part's own settings, in order
+        source["environments"] = [{"env_id": e.env_id, "env_kwargs": e.env_kwargs} for e in environments]
+    parents = [parent(d, "merge") for d in datasets]
+    metadata = dataset_metadata(environments[0], source, "lanro-data merge", parents)
     with DatasetWriter(out, first.shapes, metadata, overwrite=overwrite) as writer:
         for dataset in datasets:
             for index in range(dataset.num_episodes):

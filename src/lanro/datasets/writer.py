@@ -121,6 +121,7 @@ class DatasetWriter:
             raise ValueError("metadata needs a 'content' section (what the dataset holds)")
         self.overwrite = overwrite
         self.metadata = metadata
+        self.fingerprint = ""  # set by close()
         self.features = s.frame_features(shapes)
         self.shapes = shapes
         self.schema = s.data_schema(self.features)
@@ -283,6 +284,7 @@ class DatasetWriter:
         }
         write_json(self.tmp / s.LANRO_META_PATH, integrity.sealed(record))
         self._move_into_place()
+        self.fingerprint = fingerprint
         self._lock.close()
         return self.out
 

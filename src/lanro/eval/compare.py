@@ -4,13 +4,13 @@ final success."""
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from lanro.datasets.provenance import recorded_mode
 from lanro.runtime.run_dir import RunDirectory, RunError
 
 METHOD_NAMES = {"none": "LCSAC", "heir": "HEIR", "hipss": "HIPSS", "heir+hipss": "HEIR+HIPSS"}
@@ -46,9 +46,9 @@ def mode_of(config: dict) -> str:
     if config.get("mode"):
         return config["mode"]
     for dataset in config.get("datasets", []):
-        meta = Path(dataset) / "meta" / "lanro.json"
-        if meta.is_file():
-            return json.loads(meta.read_text(encoding="utf-8"))["content"].get("mode", "?")
+        mode = recorded_mode(Path(dataset))
+        if mode is not None:
+            return mode
     return "?"
 
 

@@ -10,13 +10,12 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from lanro import __version__
 from lanro.datasets import schema as s
+from lanro.datasets.provenance import dataset_metadata, environment_of, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.hipss.checkpoint import HipssCheckpoint
@@ -28,7 +27,6 @@ from lanro.relabel.hindsight import Hindsight, RelabelConfig, relabelled_record
 
 HEIR, HIPSS = "heir", "hipss"
 METHODS = (HEIR, HIPSS)
-PARENT_KEYS = ("env_id", "env_kwargs", "mode", "num_objects", "vocabulary", "observation_size")
 
 
 @dataclass
@@ -125,23 +123,17 @@ def relabel_dataset(
             raise ValueError("HIPSS relabelling needs a model")
         hindsights, agreement = hipss_hindsights(source, model)
     params = {**config.as_dict(), **({"hindsight_prob": hindsight_prob} if method == HEIR else {})}
-    content = {key: source.content[key] for key in PARENT_KEYS if key in source.content}
-    content["source"] = {"kind": "relabel", "method": method, "params": params}
+    origin: dict = {"kind": "relabel", "method": method, "params": params}
     if model is not None and method == HIPSS:
-        content["source"]["model"] = {"fingerprint": model.fingerprint, "accuracy": model_accuracy}
-    content["parents"] = [
-        {"name": source.name, "fingerprint": source.fingerprint, "how": f"relabel {method}"}
-    ]
-    metadata = {
-        "content": content,
-        "created": {
-            "tool": f"lanro {__version__}",
-            "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
-            "command": command,
-            **({"model_path": str(model.path)} if model is not None and model.path else {}),
-        },
-    }
-    terminate = bool(source.content.get("env_kwargs", {}).get("terminate_on_success", False))
+        origin["model"] = {"fingerprint": model.fingerprint, "accuracy": model_accuracy}
+    metadata = dataset_metadata(
+        environment_of(source),
+        origin,
+        command,
+        [parent(source, f"relabel {method}")],
+        **({"model_path": str(model.path)} if model is not None and model.path else {}),
+    )
+    terminate = bool(source.environment.env_kwargs.get("terminate_on_success", False))
     images = bool(source.shapes.images)
     shapes = dataclasses.replace(source.shapes, relabel=True)
     relabelled = 0

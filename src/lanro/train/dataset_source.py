@@ -6,23 +6,15 @@ import numpy as np
 
 from lanro.agent.batch import Batch
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.provenance import Environment, check_compatible
 from lanro.datasets.reader import LanroDataset
-
-MUST_AGREE = ("mode", "vocabulary", "observation_size", "num_objects")
 
 
 def check_trainable_together(datasets: list[LanroDataset]) -> None:
     """Raise DatasetError naming the first property on which the datasets differ."""
     if not datasets:
         raise DatasetError("give at least one --dataset")
-    first = datasets[0]
-    for other in datasets[1:]:
-        for key in MUST_AGREE:
-            if first.content.get(key) != other.content.get(key):
-                raise DatasetError(
-                    f"cannot train on {first.path} and {other.path} together: {key} differs "
-                    f"({first.content.get(key)!r} vs {other.content.get(key)!r})"
-                )
+    check_compatible(datasets, "train on")
 
 
 class DatasetSource:
@@ -47,9 +39,9 @@ class DatasetSource:
         return len(self.reward)
 
     @property
-    def content(self) -> dict:
-        """The first dataset's content metadata (environment, mode, vocabulary)."""
-        return self.datasets[0].content
+    def environment(self) -> Environment:
+        """The environment of the episodes (the datasets' are compatible, the first one's settings)."""
+        return self.datasets[0].environment
 
     def sample(self, batch_size: int, rng: np.random.Generator, relabel_ratio: float | None = None) -> Batch:
         """Uniform transitions; with ``relabel_ratio`` exactly that share comes from relabelled ones."""

@@ -11,6 +11,7 @@ import numpy as np
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.agent.policy import AgentPolicy
+from lanro.datasets.provenance import Environment
 from lanro.datasets.reader import LanroDataset
 from lanro.env import LanroEnv
 from lanro.runtime.evaluation import evaluate
@@ -44,11 +45,9 @@ class OfflineConfig:
         return cls(datasets=tuple(payload["datasets"]), sac=SacConfig(**payload["sac"]), **fields)
 
 
-def eval_env(content: dict) -> LanroEnv:
+def eval_env(environment: Environment) -> LanroEnv:
     """The environment a dataset was collected in (the expert signal is irrelevant for evaluation)."""
-    kwargs = {
-        k: v for k, v in content.get("env_kwargs", {}).items() if k not in ("render_width", "render_height")
-    }
+    kwargs = {k: v for k, v in environment.env_kwargs.items() if k not in ("render_width", "render_height")}
     kwargs["hindsight_prob"] = 0.0
     return LanroEnv(**kwargs)
 
@@ -63,11 +62,11 @@ def train_offline(
     """Train (or continue training) and return the last metrics row. ``datasets`` are the opened
     ``config.datasets`` when the caller has them already (so they are read and verified once)."""
     source = DatasetSource(datasets or [LanroDataset(path) for path in config.datasets])
-    content = source.content
+    environment = source.environment
     sizes = Sizes(
         observation=source.state.shape[1],
         action=source.action.shape[1],
-        vocabulary=len(content["vocabulary"]),
+        vocabulary=len(environment.vocabulary),
     )
     rng = np.random.default_rng([config.seed, 0x0FF])
     if resume:
@@ -80,7 +79,7 @@ def train_offline(
         agent = LcsacAgent(sizes, config.sac, seed=config.seed)
         agent.normaliser.update(source.state)
         started_at = 0
-    env = eval_env(content)
+    env = eval_env(environment)
     last: dict = {}
     clock = time.perf_counter()
     with torch_threads(config.threads):
@@ -104,9 +103,9 @@ def train_offline(
                 }
                 run.log(row)
                 meta = {
-                    "vocabulary": content["vocabulary"],
-                    "mode": content["mode"],
-                    "env_kwargs": content.get("env_kwargs", {}),
+                    "vocabulary": list(environment.vocabulary),
+                    "mode": environment.mode,
+                    "env_kwargs": environment.env_kwargs,
                 }
                 run.write_checkpoint(
                     lambda directory, meta=meta: save_agent(agent, directory / "agent", meta),

@@ -24,7 +24,7 @@ import numpy as np
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.datasets import schema as s
-from lanro.datasets.errors import DatasetError
+from lanro.datasets.provenance import Environment, check_matches, dataset_metadata
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.env.language import Language
@@ -107,6 +107,11 @@ class OnlineConfig:
             "hindsight_prob": self.hindsight_prob if self.uses_expert else 0.0,
         }
 
+    def environment(self) -> Environment:
+        """The environment the run's episodes are recorded in (for ``--record`` and ``--prefill``)."""
+        env_id = paper_env_id(Mode.parse(self.mode), hindsight=self.uses_expert)
+        return Environment.build(env_id, self.env_kwargs(), self.mode, self.num_objects)
+
     def as_dict(self) -> dict:
         """JSON-ready, for the run's config.json."""
         return {"trainer": "online", **asdict(self), "prefill": list(self.prefill)}
@@ -133,18 +138,9 @@ class OnlineState:
 
 
 def check_prefill(dataset: LanroDataset, config: OnlineConfig) -> None:
-    """Raise DatasetError unless ``dataset`` was collected in the run's mode with its objects."""
-    mode = Mode.parse(config.mode)
-    if list(dataset.vocabulary) != list(Language(mode).vocabulary):
-        raise DatasetError(
-            f"--prefill {dataset.path}: collected in mode {dataset.content.get('mode')!r}, which does not "
-            f"match the run's mode {mode.value!r}: prefill with a dataset of the same mode"
-        )
-    if dataset.shapes.state != ObservationLayout(mode, config.num_objects).size:
-        raise DatasetError(
-            f"--prefill {dataset.path}: collected with {dataset.content.get('num_objects')} objects, the run "
-            f"uses {config.num_objects}: prefill with a dataset of the same object count"
-        )
+    """Raise DatasetError unless ``dataset`` can be combined with the run's episodes (the one
+    compatibility of :mod:`lanro.datasets.provenance`)."""
+    check_matches(dataset, config.environment(), "--prefill", "the run")
 
 
 def _prefill(
@@ -239,20 +235,10 @@ def _load(
 def write_recording(run: RunDirectory, config: OnlineConfig, language: Language, sizes: Sizes) -> Path:
     """Assemble the run's recorded training episodes into a dataset at ``config.record``."""
     shards = sorted((run.path / RECORD_SHARDS).glob("*.npz"))
-    content = {
-        "env_id": paper_env_id(Mode.parse(config.mode), hindsight=config.uses_expert),
-        "env_kwargs": config.env_kwargs(),
-        "mode": Mode.parse(config.mode).value,
-        "num_objects": config.num_objects,
-        "vocabulary": list(language.vocabulary),
-        "observation_size": sizes.observation,
-        "source": {"kind": "train-online", "hindsight": config.hindsight, "seed": config.seed},
-        "parents": [],
-    }
-    metadata = {
-        "content": content,
-        "created": {"command": "lanro-train --online --record", "run": str(run.path)},
-    }
+    source = {"kind": "train-online", "hindsight": config.hindsight, "seed": config.seed}
+    metadata = dataset_metadata(
+        config.environment(), source, "lanro-train --online --record", run=str(run.path)
+    )
     with DatasetWriter(  # the path was checked when the run started: new, or a dataset to replace
         config.record, s.Shapes(state=sizes.observation, action=sizes.action), metadata, overwrite=True
     ) as writer:
