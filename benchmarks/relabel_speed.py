@@ -24,7 +24,7 @@ from lanro.collect.config import CollectConfig
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
-from lanro.relabel.hindsight import RelabelConfig
+from lanro.relabel.core import RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 SEED_EPISODES = 200

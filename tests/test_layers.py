@@ -154,4 +154,4 @@ def test_the_rule_catches_a_circle_within_a_part():
     graph = import_graph()
     graph["lanro.collect.config"] = graph["lanro.collect.config"] | {"lanro.collect.collector"}
     assert any("lanro.collect.config" in group for group in circles(graph))
-    assert violations({"lanro.train.online": {"lanro.relabel.strategies"}}) == []  # the one sideways step
+    assert violations({"lanro.train.online": {"lanro.relabel.core"}}) == []  # the one sideways step

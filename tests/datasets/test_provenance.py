@@ -21,7 +21,7 @@ from lanro.datasets.provenance import (
     recorded_mode,
 )
 from lanro.datasets.reader import LanroDataset
-from lanro.relabel.hindsight import RelabelConfig
+from lanro.relabel.core import RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 CONTENT_KEYS = {"env_id", "env_kwargs", "mode", "num_objects", "vocabulary", "observation_size"}
@@ -58,9 +58,7 @@ def test_every_writer_records_the_same_fields(family):
 
 def test_the_reader_gives_the_environment_the_builder_made(family):
     dataset = LanroDataset(family["collect"])
-    built = Environment.build(
-        dataset.environment.env_id, dataset.environment.env_kwargs, "colorshape", 2
-    )
+    built = Environment.build(dataset.environment.env_id, dataset.environment.env_kwargs, "colorshape", 2)
     assert built == dataset.environment
     assert built.as_content() == {k: dataset.content[k] for k in built.as_content()}
     assert dataset.source["kind"] == "collect" and dataset.parents == []

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanro.relabel.strategies import Strategy, candidate_steps, relabel_rewards, select_steps
+from lanro.relabel.core import Strategy, candidate_steps, relabel_rewards, select_steps
 
 
 def rng(seed=0):
@@ -95,7 +95,7 @@ def test_selection_properties(length, data, k, strategy, seed):
     seed=st.integers(0, 2**32 - 1),
 )
 def test_replay_sampling_stays_inside_the_candidates(lengths, data, k, strategy, seed):
-    from lanro.relabel.strategies import sample_steps
+    from lanro.relabel.core import sample_steps
 
     signals = [data.draw(st.integers(0, n - 1)) for n in lengths]
     steps = sample_steps(strategy, np.array(signals), np.array(lengths), k, rng(seed))
@@ -104,7 +104,7 @@ def test_replay_sampling_stays_inside_the_candidates(lengths, data, k, strategy,
 
 
 def test_replay_sampling_covers_the_candidates_uniformly():
-    from lanro.relabel.strategies import sample_steps
+    from lanro.relabel.core import sample_steps
 
     steps = sample_steps(Strategy.FUTURE, np.full(20000, 45), np.full(20000, 50), 2, rng(0))
     counts = np.bincount(steps, minlength=50)[45:]

@@ -3,7 +3,7 @@
 import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.strategies import Strategy
+from lanro.relabel.core import RelabelConfig, Strategy
 from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
 
 GOAL, HINDSIGHT = np.array([8, 7, 5, 6]), np.array([8, 7, 1, 6])
@@ -60,7 +60,7 @@ def test_relabelled_samples_are_copies_with_the_hindsight_goal():
     stored_rewards = replay.reward.copy()
     sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
     assert sources[0].tolist() == [1] and sources[1].tolist() == [6]
-    sampling = HindsightSampling(Strategy.FUTURE, k=2, ratio=0.25)
+    sampling = HindsightSampling(RelabelConfig(Strategy.FUTURE, k=2), ratio=0.25)
     batch = replay.sample(400, np.random.default_rng(1), sampling, sources)
     tokens = batch.instruction.numpy()
     relabelled = (tokens == HINDSIGHT).all(axis=1)

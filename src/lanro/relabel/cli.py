@@ -30,9 +30,8 @@ from lanro.hipss.metrics import format_metrics, instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, success_sequences
 from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
 from lanro.progress import progress_bar
-from lanro.relabel.hindsight import RelabelConfig
+from lanro.relabel.core import DEFAULT_K, REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig, Strategy
 from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
-from lanro.relabel.strategies import DEFAULT_K, REWARD_ACHIEVED, REWARD_OTHER, Strategy
 from lanro.threads import torch_threads
 
 DEFAULT_GATE = 0.7

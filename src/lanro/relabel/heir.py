@@ -1,9 +1,10 @@
-"""HEIR: hindsight instructions from the expert signal recorded in a dataset (SPEC §2)."""
+"""HEIR: hindsight instructions from the expert signal recorded in a dataset (docs/relabelling.md)."""
 
 from __future__ import annotations
 
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
-from lanro.relabel.hindsight import GATE_STREAM, Hindsight, episode_rng
+from lanro.relabel.core import kept_by_gate
+from lanro.relabel.hindsight import Hindsight
 
 
 def expert_hindsight(
@@ -14,12 +15,8 @@ def expert_hindsight(
     ``hindsight_prob`` < 1 keeps each recorded signal with that probability (decided per episode from
     ``seed``), reproducing the paper's 25 % gating from a dataset recorded with every signal.
     """
-    if not 0.0 <= hindsight_prob <= 1.0:
-        raise ValueError(f"--hindsight-prob must be in [0, 1], got {hindsight_prob}")
     step = record.hindsight_step
-    if step == NO_STEP:
-        return None
-    if hindsight_prob < 1.0 and episode_rng(seed, episode_index, GATE_STREAM).random() >= hindsight_prob:
+    if not kept_by_gate(seed, episode_index, hindsight_prob) or step == NO_STEP:
         return None
     return Hindsight(
         step=step, instruction=record.hindsight_instruction, tokens=record.hindsight_tokens[step]

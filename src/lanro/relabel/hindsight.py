@@ -1,4 +1,5 @@
-"""Turn one source episode and a hindsight instruction into a new episode of relabelled transitions.
+"""Turn one source episode and a hindsight instruction into a new episode of relabelled transitions
+(the dataset caller of :mod:`lanro.relabel.core`).
 
 Both HEIR and HIPSS end here; they differ only in where the instruction and the step come from. The
 source record is never modified: every array of the result is a fresh copy.
@@ -6,46 +7,12 @@ source record is never modified: every array of the result is a fresh copy.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.strategies import (
-    DEFAULT_K,
-    REWARD_ACHIEVED,
-    REWARD_OTHER,
-    Strategy,
-    relabel_rewards,
-    select_steps,
-)
-
-GATE_STREAM, STEPS_STREAM = 0, 1  # independent random streams per episode
-
-
-@dataclass(frozen=True)
-class RelabelConfig:
-    """How hindsight transitions are chosen and rewarded (SPEC §2); all of it goes into provenance."""
-
-    strategy: Strategy = Strategy.FUTURE
-    k: int = DEFAULT_K
-    reward_achieved: float = REWARD_ACHIEVED
-    reward_other: float = REWARD_OTHER
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
-        if self.k < 1:
-            raise ValueError(f"--k must be at least 1, got {self.k}")
-
-    def as_dict(self) -> dict:
-        """JSON-ready parameters."""
-        return {**asdict(self), "strategy": self.strategy.value}
-
-
-def episode_rng(seed: int, episode_index: int, stream: int) -> np.random.Generator:
-    """A generator that depends only on (seed, episode, stream): results do not depend on order."""
-    return np.random.default_rng([seed, episode_index, stream])
+from lanro.relabel.core import STEPS_STREAM, RelabelConfig, episode_rng, relabel_outcome, select_steps
 
 
 @dataclass(frozen=True)
@@ -73,7 +40,7 @@ def relabelled_record(
     """
     rng = episode_rng(config.seed, source_index, STEPS_STREAM)
     steps = select_steps(config.strategy, hindsight.step, source.length, config.k, rng)
-    achieved = steps == hindsight.step
+    outcome = relabel_outcome(steps, hindsight.step, config, terminate_on_success)
     return EpisodeRecord(
         seed=source.seed,
         instruction=hindsight.instruction,
@@ -81,10 +48,10 @@ def relabelled_record(
         states=source.states[steps].copy(),
         next_states=source.next_states[steps].copy(),
         actions=source.actions[steps].copy(),
-        rewards=relabel_rewards(steps, hindsight.step, config.reward_achieved, config.reward_other),
-        terminated=achieved & terminate_on_success,
+        rewards=outcome.rewards,
+        terminated=outcome.terminated,
         truncated=source.truncated[steps].copy(),
-        success=achieved.copy(),
+        success=outcome.success,
         wrong_contact=source.wrong_contact[steps].copy(),
         hindsight=source.hindsight[steps].copy(),
         hindsight_tokens=source.hindsight_tokens[steps].copy(),

@@ -22,8 +22,9 @@ from lanro.hipss.checkpoint import HipssCheckpoint
 from lanro.hipss.metrics import instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, contact_sequences
 from lanro.hipss.training import predict
+from lanro.relabel.core import RelabelConfig
 from lanro.relabel.heir import expert_hindsight
-from lanro.relabel.hindsight import Hindsight, RelabelConfig, relabelled_record
+from lanro.relabel.hindsight import Hindsight, relabelled_record
 
 HEIR, HIPSS = "heir", "hipss"
 METHODS = (HEIR, HIPSS)

@@ -36,7 +36,7 @@ from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.hipss.checkpoint import CheckpointError
 from lanro.progress import progress_bar
-from lanro.relabel.strategies import Strategy
+from lanro.relabel.core import Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together

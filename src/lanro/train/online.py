@@ -32,7 +32,7 @@ from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.registration import paper_env_id
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
-from lanro.relabel.strategies import Strategy
+from lanro.relabel.core import RelabelConfig, Strategy
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
@@ -274,7 +274,7 @@ def train_online(
         state = _load(run, config, language, layout)
     else:
         state = _fresh_state(config, sizes, language, layout, prefill)
-    sampling = HindsightSampling(Strategy.parse(config.strategy), config.k, config.relabel_ratio)
+    sampling = HindsightSampling(RelabelConfig(config.strategy, config.k), config.relabel_ratio)
     per_cycle = max(config.workers, 1) * config.episodes_per_worker
     last: dict = {}
     clock = time.perf_counter()

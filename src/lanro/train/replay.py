@@ -1,5 +1,5 @@
 """An episode replay buffer for the online trainer, with hindsight relabelling on copies at sampling
-time (SPEC §2): stored transitions are never modified.
+time (the online caller of :mod:`lanro.relabel.core`): stored transitions are never modified.
 
 Transitions live in preallocated arrays; episodes are stored contiguously and the oldest are evicted
 first once ``capacity`` transitions are held. Each episode may carry a hindsight instruction (the
@@ -9,26 +9,25 @@ expert's, or a HIPSS prediction filled in later) and the step that achieved it.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
-from lanro.relabel.strategies import REWARD_ACHIEVED, REWARD_OTHER, Strategy, relabel_rewards, sample_steps
+from lanro.relabel.core import RelabelConfig, relabel_outcome, sample_steps
 
 
 @dataclass(frozen=True)
 class HindsightSampling:
-    """How relabelled transitions enter batches: strategy and rewards of SPEC §2, at most ``ratio`` of a
-    batch (the reference trainer's 25 % cap)."""
+    """How relabelled transitions enter batches: chosen and rewarded by ``relabel`` (the one relabelling
+    config), at most ``ratio`` of a batch (the reference trainer's 25 % cap); ``terminate_on_success``
+    as the online environment does (it never ends an episode on success)."""
 
-    strategy: Strategy = Strategy.FUTURE
-    k: int = 2
+    relabel: RelabelConfig = field(default_factory=RelabelConfig)
     ratio: float = 0.25
-    reward_achieved: float = REWARD_ACHIEVED
-    reward_other: float = REWARD_OTHER
+    terminate_on_success: bool = False
 
 
 class EpisodeReplay:
@@ -185,18 +184,15 @@ class EpisodeReplay:
             positions, steps, tokens = sources
             chosen = rng.integers(0, len(positions), size=relabelled)
             episodes = positions[chosen]
-            at = sample_steps(hindsight.strategy, steps[chosen], lengths[episodes], hindsight.k, rng)
+            config = hindsight.relabel
+            at = sample_steps(config.strategy, steps[chosen], lengths[episodes], config.k, rng)
+            outcome = relabel_outcome(at, steps[chosen], config, hindsight.terminate_on_success)
             rows = starts[episodes] + at
             state = np.concatenate([state, self.state[rows]])
             next_state = np.concatenate([next_state, self.next_state[rows]])
             action = np.concatenate([action, self.action[rows]])
-            reward = np.concatenate(
-                [
-                    reward,
-                    relabel_rewards(at, steps[chosen], hindsight.reward_achieved, hindsight.reward_other),
-                ]
-            )
-            terminated = np.concatenate([terminated, np.zeros(relabelled, dtype=np.float32)])
+            reward = np.concatenate([reward, outcome.rewards])
+            terminated = np.concatenate([terminated, outcome.terminated.astype(np.float32)])
             instruction = np.concatenate([instruction, tokens[chosen]])
         return Batch.from_numpy(state, instruction, action, reward, next_state, terminated)
 

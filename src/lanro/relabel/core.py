@@ -1,0 +1,180 @@
+"""The relabelling core, used by both callers: ``lanro-relabel`` writing a dataset of relabelled
+episodes (:func:`select_steps`: up to ``k`` steps per episode) and the online trainer relabelling copies
+of replayed transitions as it samples a batch (:func:`sample_steps`: one step per draw). Both take
+their steps from the same candidate sets, and their rewards, termination and success from
+:func:`relabel_outcome`, under one :class:`RelabelConfig` (docs/relabelling.md).
+
+Which transitions of an episode get relabelled with a hindsight instruction:
+
+An episode of length ``T`` has transitions ``0 .. T-1``; the hindsight goal was achieved by transition
+``t`` (the signal step: its action produced the wrong-object contact). Strategies pick steps ``i``:
+
+- ``future``: up to ``k`` distinct steps drawn uniformly from ``[t, T)``; ``t`` itself can be drawn.
+  With ``t = T - 1`` only the last step is available, so one transition is returned.
+- ``episode``: up to ``k`` distinct steps drawn uniformly from ``[0, t]`` (``t`` included).
+  With ``t = 0`` only step 0 is available.
+- ``final``: step ``t`` and its ``k`` predecessors, ``[max(0, t - k), t]``; no randomness. With
+  ``t < k`` fewer predecessors exist and ``t + 1`` steps are returned.
+
+Steps come back sorted. The relabelled reward is ``achieved`` at ``i = t`` and ``other`` elsewhere
+(the paper's "reduced penalty"), see :func:`relabel_rewards`; success holds at ``i = t`` only, and
+``terminated`` marks that step only when the environment ends episodes on success, as the source
+environment would have (the online environment never does, so online it is never set).
+
+Gating: HEIR keeps a recorded expert signal with probability ``hindsight_prob``, decided per episode
+from the seed (:func:`kept_by_gate`); online, the environment gates the signal itself as it records it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+
+import numpy as np
+
+DEFAULT_K = 2
+REWARD_ACHIEVED = 0.0
+REWARD_OTHER = -0.9
+
+
+class Strategy(StrEnum):
+    """A replay strategy for hindsight instructions (the paper found future > final > episode)."""
+
+    FUTURE = "future"
+    FINAL = "final"
+    EPISODE = "episode"
+
+    @classmethod
+    def parse(cls, value: str | Strategy) -> Strategy:
+        """The strategy named by ``value``; a ValueError lists the valid names."""
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            valid = ", ".join(s.value for s in cls)
+            raise ValueError(f"unknown strategy {value!r}: choose one of {valid}") from None
+
+
+GATE_STREAM, STEPS_STREAM = 0, 1  # independent random streams per episode
+
+
+@dataclass(frozen=True)
+class RelabelConfig:
+    """How hindsight transitions are chosen and rewarded, offline and online; offline all of it goes into
+    the relabelled dataset's provenance (``seed`` drives the step choice and the gate there; online the
+    trainer's generator does)."""
+
+    strategy: Strategy = Strategy.FUTURE
+    k: int = DEFAULT_K
+    reward_achieved: float = REWARD_ACHIEVED
+    reward_other: float = REWARD_OTHER
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
+        if self.k < 1:
+            raise ValueError(f"--k must be at least 1, got {self.k}")
+
+    def as_dict(self) -> dict:
+        """JSON-ready parameters."""
+        return {**asdict(self), "strategy": self.strategy.value}
+
+
+def episode_rng(seed: int, episode_index: int, stream: int) -> np.random.Generator:
+    """A generator that depends only on (seed, episode, stream): results do not depend on order."""
+    return np.random.default_rng([seed, episode_index, stream])
+
+
+def candidate_bounds(
+    strategy: Strategy, signal_steps: np.ndarray, lengths: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The steps each episode's strategy chooses among, as ``[low, high)`` per episode (vectorised):
+    ``[t, T)`` for ``future``, ``[0, t]`` for ``episode``, ``[max(0, t - k), t]`` for ``final``."""
+    signal_steps = np.asarray(signal_steps, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if strategy is Strategy.FUTURE:
+        return signal_steps, lengths
+    if strategy is Strategy.EPISODE:
+        return np.zeros_like(signal_steps), signal_steps + 1
+    return np.maximum(0, signal_steps - k), signal_steps + 1
+
+
+def candidate_steps(strategy: Strategy, signal_step: int, length: int, k: int) -> np.ndarray:
+    """The steps a strategy chooses among in one episode (``final``: exactly the steps it returns)."""
+    _check(signal_step, length, k)
+    low, high = candidate_bounds(strategy, np.array([signal_step]), np.array([length]), k)
+    return np.arange(low[0], high[0], dtype=np.int64)
+
+
+def select_steps(
+    strategy: Strategy, signal_step: int, length: int, k: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Sorted steps to relabel for one episode; ``rng`` is used only by the random strategies."""
+    candidates = candidate_steps(strategy, signal_step, length, k)
+    if strategy is Strategy.FINAL or len(candidates) <= k:
+        return candidates
+    return np.sort(rng.choice(candidates, size=k, replace=False))
+
+
+def relabel_rewards(
+    steps: np.ndarray, signal_step: int, achieved: float = REWARD_ACHIEVED, other: float = REWARD_OTHER
+) -> np.ndarray:
+    """float32 rewards of relabelled transitions: ``achieved`` at the signal step, ``other`` elsewhere."""
+    return np.where(np.asarray(steps) == signal_step, achieved, other).astype(np.float32)
+
+
+def _check(signal_step: int, length: int, k: int) -> None:
+    if length < 1:
+        raise ValueError(f"episode length must be positive, got {length}")
+    if not 0 <= signal_step < length:
+        raise ValueError(f"signal step {signal_step} outside the episode's steps 0..{length - 1}")
+    if k < 1:
+        raise ValueError(f"k must be at least 1, got {k}")
+
+
+def sample_steps(
+    strategy: Strategy,
+    signal_steps: np.ndarray,
+    lengths: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """One step per episode, drawn uniformly from that episode's candidates (for replay sampling).
+
+    The candidate sets are those of :func:`candidate_bounds`, as offline. Vectorised over episodes.
+    """
+    signal_steps = np.asarray(signal_steps, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if np.any(signal_steps < 0) or np.any(signal_steps >= lengths):
+        raise ValueError("every signal step must lie inside its episode")
+    low, high = candidate_bounds(strategy, signal_steps, lengths, k)
+    return low + np.floor(rng.random(len(signal_steps)) * (high - low)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What relabelled transitions get: float32 rewards, and bool terminated and success flags."""
+
+    rewards: np.ndarray
+    terminated: np.ndarray
+    success: np.ndarray
+
+
+def relabel_outcome(
+    steps: np.ndarray, signal_steps: np.ndarray | int, config: RelabelConfig, terminate_on_success: bool
+) -> Outcome:
+    """Rewards, termination and success of relabelled transitions at ``steps`` whose goal was achieved
+    at ``signal_steps`` (one per transition, or one for all)."""
+    achieved = np.asarray(steps) == np.asarray(signal_steps)
+    return Outcome(
+        rewards=relabel_rewards(steps, signal_steps, config.reward_achieved, config.reward_other),
+        terminated=achieved & bool(terminate_on_success),
+        success=achieved,
+    )
+
+
+def kept_by_gate(seed: int, episode_index: int, hindsight_prob: float) -> bool:
+    """Whether an episode's recorded expert signal is kept when each is kept with ``hindsight_prob``
+    (decided per episode from ``seed`` alone)."""
+    if not 0.0 <= hindsight_prob <= 1.0:
+        raise ValueError(f"--hindsight-prob must be in [0, 1], got {hindsight_prob}")
+    return hindsight_prob >= 1.0 or episode_rng(seed, episode_index, GATE_STREAM).random() < hindsight_prob
