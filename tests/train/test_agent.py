@@ -180,10 +180,17 @@ def test_policy_value_is_the_minimum_through_frozen_critics_with_autograd_s_grad
         torch.testing.assert_close(part, before, rtol=0, atol=0)
 
 
-def test_one_backward_gives_each_network_its_own_loss_gradient():
-    """The simultaneous update equals separate critic and actor steps from the same starting point."""
-    config = SacConfig(batch_size=256, alpha=0.1, target_every=1000)
+@pytest.mark.parametrize(
+    ("alpha", "bc_weight"),
+    [(0.1, 0.0), (None, 0.0), (None, 2.0), (0.1, 2.0)],
+    ids=["fixed", "auto", "auto-bc", "bc"],
+)
+def test_one_backward_gives_each_network_its_own_loss_gradient(alpha, bc_weight):
+    """The simultaneous update equals separate critic, actor and temperature steps from the same
+    starting point, with a fixed or auto-tuned temperature and with or without the BC term."""
+    config = SacConfig(batch_size=256, alpha=alpha, bc_weight=bc_weight, target_every=1000)
     batch = fixed_batch()
+    batch.terminated[::7] = 1.0  # some terminal transitions: no bootstrap there
     learner = LcsacAgent(SIZES, config, seed=3)
     reference = LcsacAgent(SIZES, config, seed=3)
     for made in (learner, reference):
@@ -195,10 +202,13 @@ def test_one_backward_gives_each_network_its_own_loss_gradient():
     next_state = reference.normaliser.normalise(batch.next_state)
     tokens = Instructions(batch.instruction)
     generator = reference.generator
+    temperature = reference.alpha  # auto-tuned: the one before this update's step
+    not_done = 1.0 - batch.terminated
     with torch.no_grad():
         next_action, next_log_prob = reference.actor.sample(next_state, tokens, generator)
         next_q = reference.targets(next_state, next_action, tokens).min(dim=0).values
-        target = (batch.reward + 0.98 * (next_q - 0.1 * next_log_prob)).clamp(reference.q_min, 0.0)
+        soft_next = next_q - temperature * next_log_prob
+        target = (batch.reward + 0.98 * not_done * soft_next).clamp(reference.q_min, 0.0)
     action, log_prob = reference.actor.sample(state, tokens, generator)
     q_data = reference.critics(state, batch.action, tokens)
     critic_loss = ((q_data - target) ** 2).mean(dim=1).sum()
@@ -206,20 +216,33 @@ def test_one_backward_gives_each_network_its_own_loss_gradient():
     critic_loss.backward()
     critic_grads = [p.grad.clone() for p in reference.critics.parameters()]
     reference.critics.requires_grad_(False)
-    actor_loss = (0.1 * log_prob - reference.critics(state, action, tokens).min(dim=0).values).mean()
+    actor_loss = (temperature * log_prob - reference.critics(state, action, tokens).min(dim=0).values).mean()
+    if bc_weight:
+        bc_loss = ((reference.actor.deterministic(state, tokens) - batch.action) ** 2).mean()
+        actor_loss = actor_loss + bc_weight * bc_loss
     reference.actor_optimiser.zero_grad()
-    actor_loss.backward()
+    actor_loss.backward(retain_graph=True)
     reference.critics.requires_grad_(True)
+    if alpha is None:
+        target_entropy = -3.0
+        alpha_loss = -(reference.log_alpha * (log_prob.detach() + target_entropy)).mean()
+        reference.alpha_optimiser.zero_grad()
+        alpha_loss.backward()
+        reference.alpha_optimiser.step()
     for p, grad in zip(reference.critics.parameters(), critic_grads, strict=True):
         p.grad = grad
     reference.critic_optimiser.step()
     reference.actor_optimiser.step()
     for mine, theirs in zip(
-        [*learner.critics.parameters(), *learner.actor.parameters()],
-        [*reference.critics.parameters(), *reference.actor.parameters()],
+        [*learner.critics.parameters(), *learner.actor.parameters(), learner.log_alpha],
+        [*reference.critics.parameters(), *reference.actor.parameters(), reference.log_alpha],
         strict=True,
     ):
-        torch.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-6)
+        # one Adam step moves a parameter by up to the learning rate (1e-3); rounding in the two orders
+        # of summation can tip a near-zero gradient's step by a few 1e-6, a wrong gradient by ~1e-3
+        torch.testing.assert_close(mine, theirs, rtol=1e-5, atol=2e-5)
+    if alpha is None:  # the temperature did move, and the next update uses the tuned one
+        assert learner.alpha != pytest.approx(0.2, abs=1e-6)
 
 
 def test_grouped_language_encoding_equals_each_encoder():
