@@ -30,7 +30,7 @@ METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
-# --preset small: every mode, one seed, in under 30 minutes on 2 cores (see the README)
+# --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500, "eval_episodes": 20}
 
 

@@ -1,4 +1,4 @@
-"""Instruction template, vocabulary and token encoding (SPEC §1, Instructions and vocabulary)."""
+"""Instruction template, vocabulary and token encoding (docs/environment.md)."""
 
 import numpy as np
 import pytest

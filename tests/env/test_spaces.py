@@ -63,7 +63,6 @@ def test_paper_ids_set_mode_and_hindsight_and_accept_overrides():
         ({"num_objects": 0}, "num_objects=0 is not valid: choose one of 1, 2, 3, 4"),
         ({"hindsight_prob": 1.5}, r"probability in \[0, 1\]"),
         ({"render_mode": "human"}, "None, 'rgb_array'"),
-        ({"task": "push"}, "'reach'"),
         ({"max_episode_steps": 0}, "positive integer"),
         ({"synonyms": "yes"}, "False, True"),
     ],

@@ -115,7 +115,7 @@ def test_split_critic_head_is_one_layer_on_the_concatenation():
     obs_features = torch.relu(critic.observation(batch.state))
     action_features = torch.relu(critic.action(batch.action))
     language = critic.language.encode(batch.instruction)
-    # the 288-wide layer of SPEC §4, rebuilt from the two blocks
+    # the paper's 288-wide layer (docs/training.md), rebuilt from the two blocks
     w_state = critic.head_state.weight
     weight = torch.cat([w_state[:, :128], critic.head_action.weight, w_state[:, 128:]], dim=1)
     joined = torch.cat([obs_features, action_features, language], dim=1)

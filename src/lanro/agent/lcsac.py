@@ -1,4 +1,4 @@
-"""The LCSAC agent (SPEC §4) and its single update step.
+"""The LCSAC agent (docs/training.md) and its single update step.
 
 The update takes a :class:`Batch` and knows nothing about where it came from (replay buffer, dataset,
 relabelling). It is the simultaneous SAC update of the original SAC implementation: the critic loss
@@ -24,11 +24,12 @@ from lanro.agent.batch import Batch
 from lanro.agent.networks import Actor, Critics, Instructions, encode_together, squashed_sample
 from lanro.agent.normaliser import ObservationNormaliser
 from lanro.agent.policy_value import policy_value
+from lanro.env.language import INSTRUCTION_LENGTH
 
 
 @dataclass(frozen=True)
 class SacConfig:
-    """LCSAC hyperparameters; the defaults are the paper's (SPEC §4) except ``twin_critics``."""
+    """LCSAC hyperparameters; the defaults are the paper's (docs/training.md) except ``twin_critics``."""
 
     gamma: float = 0.98
     actor_lr: float = 1e-3
@@ -56,7 +57,7 @@ class Sizes:
     observation: int
     action: int
     vocabulary: int
-    instruction: int = 4
+    instruction: int = INSTRUCTION_LENGTH
 
 
 class LcsacAgent:
@@ -168,14 +169,3 @@ class LcsacAgent:
     def soft_update(self) -> None:
         """target <- target + tau (online - target), in one pass over the parameters."""
         torch._foreach_lerp_(self._target_parameters, self._online_parameters, self.config.tau)
-
-    @torch.no_grad()
-    def act(self, observation, instruction, deterministic: bool = False, generator=None):
-        """Actions (numpy, in [-1, 1]) for a batch of raw observations and instruction tokens."""
-        obs = self.normaliser.normalise(
-            torch.as_tensor(observation, dtype=torch.float32).reshape(-1, self.sizes.observation)
-        )
-        tokens = Instructions(torch.as_tensor(instruction, dtype=torch.int64).reshape(obs.shape[0], -1))
-        if deterministic:
-            return self.actor.deterministic(obs, tokens).numpy()
-        return self.actor.sample(obs, tokens, generator)[0].numpy()

@@ -1,4 +1,4 @@
-"""The LCSAC networks of SPEC §4: a language encoder, a tanh-Gaussian actor and a Q critic.
+"""The LCSAC networks (docs/training.md): a language encoder, a tanh-Gaussian actor and a Q critic.
 
 Observations reaching these modules are already normalised (see ``normaliser.py``).
 """

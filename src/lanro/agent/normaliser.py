@@ -1,4 +1,5 @@
-"""Running mean/std observation normaliser (SPEC §4): raw clip ±200, std floor 0.01, clip ±20 after."""
+"""Running mean/std observation normaliser (docs/training.md): raw clip ±200, std floor 0.01, clip ±20
+after."""
 
 from __future__ import annotations
 

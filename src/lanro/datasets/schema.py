@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from lanro.env.language import INSTRUCTION_LENGTH
+
 CODEBASE_VERSION = "v3.0"
 LANRO_FORMAT_VERSION = 3  # 2: per-episode method and source_episode, relabel columns; 3: file hashes, seal
 HASHED_FORMAT_VERSION = 3  # from this version meta/lanro.json records every file's hash and a seal
@@ -85,7 +87,7 @@ class Shapes:
 
     state: int
     action: int
-    instruction: int = 4
+    instruction: int = INSTRUCTION_LENGTH
     images: tuple[tuple[str, int, int], ...] = ()  # (camera name, height, width)
     relabel: bool = False  # whether frames carry the relabel provenance columns
 

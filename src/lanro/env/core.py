@@ -16,7 +16,6 @@ from lanro.env.scene import build_scene
 from lanro.env.sim import Simulation
 
 EPISODE_STEPS = 50
-TASKS = ("reach",)
 OBSERVATION_BOUND = 240.0  # metres / radians / metres per second: far beyond anything physical here
 CAMERA = {"target": (-0.1, 0.0, 0.0), "distance": 1.0, "yaw": 50.0, "pitch": -35.0}
 
@@ -27,7 +26,7 @@ def _check_choice(name: str, value: Any, valid: tuple) -> None:
 
 
 class LanroEnv(gym.Env):
-    """LANRO: a Panda that must touch the object named by a 4-word instruction (SPEC §1).
+    """LANRO: a Panda that must touch the object named by a 4-word instruction (docs/environment.md).
 
     Observation: ``{"observation": float32 vector, "instruction": int64 tokens of length 4}``.
     Action: end-effector displacement in [-1, 1]^3 (4 cm per unit). Reward 0 on success, else -1.
@@ -41,7 +40,6 @@ class LanroEnv(gym.Env):
     def __init__(
         self,
         mode: str | Mode = "default",
-        task: str = "reach",
         num_objects: int = 2,
         hindsight_prob: float = 0.0,
         synonyms: bool = False,
@@ -53,7 +51,6 @@ class LanroEnv(gym.Env):
         gui: bool = False,
     ) -> None:
         self.mode = Mode.parse(mode)
-        _check_choice("task", task, TASKS)
         _check_choice("num_objects", num_objects, tuple(range(1, MAX_OBJECTS + 1)))
         if not isinstance(hindsight_prob, int | float) or not 0.0 <= hindsight_prob <= 1.0:
             raise ValueError(f"hindsight_prob={hindsight_prob!r} is not valid: use a probability in [0, 1]")

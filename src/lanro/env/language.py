@@ -1,4 +1,4 @@
-"""Synthetic instructions: the sentence template, the vocabulary and token encoding (SPEC §1)."""
+"""Synthetic instructions: the sentence template, the vocabulary and token encoding (docs/environment.md)."""
 
 from __future__ import annotations
 

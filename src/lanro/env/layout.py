@@ -1,4 +1,4 @@
-"""Where each quantity lives in the flat observation vector of a mode (SPEC §1, Observation)."""
+"""Where each quantity lives in the flat observation vector of a mode (docs/environment.md)."""
 
 from __future__ import annotations
 

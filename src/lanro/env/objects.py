@@ -1,4 +1,4 @@
-"""The object catalogue: colours, shapes, sizes and masses (SPEC §1, Objects)."""
+"""The object catalogue: colours, shapes, sizes and masses (docs/environment.md)."""
 
 from __future__ import annotations
 

@@ -14,7 +14,7 @@ import numpy as np
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.objects import ALL_SHAPES
-from lanro.env.robot import EE_STEP
+from lanro.env.robot import ACTION_SIZE, EE_STEP
 
 Observation = dict[str, np.ndarray]
 HOVER = 0.03  # metres above the top face while moving over to the object
@@ -76,7 +76,7 @@ class RandomPolicy:
 
     def act(self, observation: Observation) -> np.ndarray:
         """A uniform action in [-1, 1]^3."""
-        return self.rng.uniform(-1.0, 1.0, size=3).astype(np.float32)
+        return self.rng.uniform(-1.0, 1.0, size=ACTION_SIZE).astype(np.float32)
 
 
 class ExpertPolicy:
@@ -129,7 +129,7 @@ class NoisyPolicy:
     """A base policy with Gaussian action noise and epsilon-random actions, on its own generator.
 
     With ``wrong_object_prob`` > 0 and a ``wrong`` policy, each episode follows ``wrong`` instead of
-    ``base`` with that probability (the "aim at the wrong object" noise of SPEC §1).
+    ``base`` with that probability (the "aim at the wrong object" noise of docs/environment.md).
     """
 
     def __init__(
@@ -164,8 +164,8 @@ class NoisyPolicy:
     def act(self, observation: Observation) -> np.ndarray:
         """The active policy's action, randomised with probability epsilon, plus Gaussian noise."""
         if self.rng.random() < self.epsilon:
-            return self.rng.uniform(-1.0, 1.0, size=3).astype(np.float32)
-        action = self.active.act(observation) + self.rng.normal(0.0, self.noise_std, size=3)
+            return self.rng.uniform(-1.0, 1.0, size=ACTION_SIZE).astype(np.float32)
+        action = self.active.act(observation) + self.rng.normal(0.0, self.noise_std, size=ACTION_SIZE)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 

@@ -23,7 +23,7 @@ IK_ITERATIONS = 100
 IK_RESIDUAL = 1e-5
 # Damped least squares with light joint damping converges to the 1e-5 m residual in a few iterations.
 # PyBullet's null-space variant (rest poses) ignores the damping and stops 0.5 mm short after all 100
-# iterations, at 12x the cost; every episode starts from the neutral pose instead (SPEC §1, Robot).
+# iterations, at 12x the cost; every episode starts from the neutral pose instead (docs/environment.md).
 IK_JOINT_DAMPING = 0.01
 ROBOT_OBS_SIZE = 16
 ACTION_SIZE = 3  # reach tasks: (dx, dy, dz), fingers held closed

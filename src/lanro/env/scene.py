@@ -1,4 +1,4 @@
-"""The static scene: floor plane, table and robot platform (SPEC §1, Simulation)."""
+"""The static scene: floor plane, table and robot platform (docs/environment.md)."""
 
 from __future__ import annotations
 

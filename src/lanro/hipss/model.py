@@ -1,4 +1,4 @@
-"""The HIPSS seq2seq network (SPEC §3): a GRU encoder over states, a GRU decoder over words.
+"""The HIPSS seq2seq network (docs/relabelling.md): a GRU encoder over states, a GRU decoder over words.
 
 Fixes over the reference model: the decoder starts from a dedicated start token in training and at
 inference alike; padded steps of the state sequence are masked by packing; padded target words are
@@ -14,6 +14,8 @@ import torch
 from torch import nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
+from lanro.env.language import INSTRUCTION_LENGTH
+
 STD_FLOOR = 0.01
 NORMALISED_CLIP = 20.0
 
@@ -24,7 +26,7 @@ class HipssArchitecture:
 
     observation_size: int
     vocabulary_size: int
-    instruction_length: int = 4
+    instruction_length: int = INSTRUCTION_LENGTH
     hidden: int = 128
     layers: int = 2
     word_embedding: int = 32

@@ -1,4 +1,4 @@
-"""Train HIPSS on the successful episodes of a dataset (SPEC §3), measuring free-running accuracy.
+"""Train HIPSS on the successful episodes of a dataset (docs/relabelling.md), measuring free-running accuracy.
 
 Deterministic given the seed: weights are initialised under a forked torch RNG, batches are shuffled by
 a numpy generator, and the best epoch is chosen by held-out meaning accuracy (ties: exact match, then
@@ -33,12 +33,14 @@ MIN_SEQUENCES = 10
 
 @dataclass(frozen=True)
 class HipssTrainConfig:
-    """Training hyperparameters (SPEC §3: Adam, batch 32, clip 1.0, 1 in 5 held out)."""
+    """Training hyperparameters (docs/relabelling.md: Adam, batch 32, clip 1.0, 1 in 5 held out)."""
 
     epochs: int = 150
     patience: int = 40
     batch_size: int = 32
-    learning_rate: float = 1e-3  # SPEC §3 says 3e-4; 1e-3 learns faster and better here (README)
+    learning_rate: float = (
+        1e-3  # the paper says 3e-4; 1e-3 learns faster and better here (docs/relabelling.md)
+    )
     grad_clip: float = 1.0
     validation_ratio: float = 0.2
     hidden: int = 128

@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--overwrite", action="store_true", help="replace an existing --out (and --save-model)"
     )
-    group = parser.add_argument_group("replay strategy (SPEC §2)")
+    group = parser.add_argument_group("replay strategy (docs/relabelling.md)")
     group.add_argument(
         "--strategy",
         choices=[s.value for s in Strategy],

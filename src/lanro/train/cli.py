@@ -44,7 +44,7 @@ from lanro.train.offline import OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 
 PROG = "lanro-train"
-# The paper's settings (SPEC §4): 16 workers, one critic, 1 M replay, epochs per mode.
+# The paper's settings (docs/training.md): 16 workers, one critic, 1 M replay, epochs per mode.
 PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
 
 
@@ -72,8 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--threads", type=positive_int, help="torch threads (default: 1 online, 2 offline)")
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
-    sac = parser.add_argument_group("LCSAC (SPEC §4)")
-    sac.add_argument("--preset", choices=["paper"], help="the paper's hyperparameters (see README)")
+    sac = parser.add_argument_group("LCSAC (docs/training.md)")
+    sac.add_argument("--preset", choices=["paper"], help="the paper's hyperparameters (docs/training.md)")
     sac.add_argument("--batch-size", type=positive_int, default=1024)
     sac.add_argument(
         "--gamma", type=float_in(0.0, 1.0, high_open=True), default=0.98, help="discount in [0, 1)"
@@ -153,7 +153,6 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
 
 
 def run_offline(
-    args: argparse.Namespace,
     run: RunDirectory,
     config: OfflineConfig,
     resume: bool,
@@ -176,7 +175,6 @@ def run_offline(
 
 
 def run_online(
-    args: argparse.Namespace,
     run: RunDirectory,
     config: OnlineConfig,
     resume: bool,
@@ -430,9 +428,9 @@ def train(
         run.enable_tensorboard()
     try:
         if isinstance(config, OfflineConfig):
-            last = run_offline(args, run, config, resume, datasets)
+            last = run_offline(run, config, resume, datasets)
         else:
-            last = run_online(args, run, config, resume, datasets)
+            last = run_online(run, config, resume, datasets)
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
         if isinstance(error, ClusterError):
             raise

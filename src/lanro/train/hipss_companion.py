@@ -1,4 +1,5 @@
-"""HIPSS trained alongside online RL on the run's own successful episodes (SPEC §3, Algorithm 1).
+"""HIPSS trained alongside online RL on the run's own successful episodes (the paper's Algorithm 1,
+docs/relabelling.md).
 
 After each epoch the model is trained further on the successful episodes in the replay buffer (1 in 5
 held out by episode id, so the split is stable as the buffer grows). Once its held-out free-running
@@ -13,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lanro.datasets.episode import NO_STEP
-from lanro.env.language import Language
+from lanro.env.language import INSTRUCTION_LENGTH, Language
 from lanro.env.layout import ObservationLayout
 from lanro.hipss.model import HipssModel
 from lanro.hipss.sequences import SequenceBatcher, Sequences
@@ -51,7 +52,7 @@ class HipssCompanion:
                 ids.append(replay.episode_ids[position])
         if not positions:
             return Sequences(
-                np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.int64)
+                np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, INSTRUCTION_LENGTH), np.int64)
             ), np.zeros(0)
         return Sequences(np.array(positions), np.array(ends), np.stack(targets)), np.array(ids)
 
@@ -88,7 +89,7 @@ class HipssCompanion:
         sequences = Sequences(
             np.array(chosen),
             np.array([replay.contact_step[p] for p in chosen]),
-            np.zeros((len(chosen), 4), np.int64),
+            np.zeros((len(chosen), INSTRUCTION_LENGTH), np.int64),
         )
         tokens = predict(self.model, self._batcher(replay), sequences, self.language)
         replay.set_predictions(chosen, tokens)

@@ -1,4 +1,4 @@
-"""The online trainer: the paper's loop (SPEC §4, Algorithm 1) with rollout worker processes.
+"""The online trainer: the paper's loop (its Algorithm 1, docs/training.md) with rollout worker processes.
 
 Per epoch ``cycles`` cycles; per cycle every worker rolls out ``episodes_per_worker`` episodes with the
 current stochastic policy, the episodes enter the replay buffer, then ``updates_per_cycle`` updates run.
@@ -31,6 +31,7 @@ from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.registration import paper_env_id
+from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.relabel.core import RelabelConfig, Strategy
 from lanro.runtime.cluster import check_backend
@@ -232,7 +233,7 @@ def _load(
     return OnlineState(agent, replay, rng, companion, *counters)
 
 
-def write_recording(run: RunDirectory, config: OnlineConfig, language: Language, sizes: Sizes) -> Path:
+def write_recording(run: RunDirectory, config: OnlineConfig, sizes: Sizes) -> Path:
     """Assemble the run's recorded training episodes into a dataset at ``config.record``."""
     shards = sorted((run.path / RECORD_SHARDS).glob("*.npz"))
     source = {"kind": "train-online", "hindsight": config.hindsight, "seed": config.seed}
@@ -269,7 +270,7 @@ def train_online(
     mode = Mode.parse(config.mode)
     language = Language(mode)
     layout = ObservationLayout(mode, config.num_objects)
-    sizes = Sizes(observation=layout.size, action=3, vocabulary=language.size)
+    sizes = Sizes(observation=layout.size, action=ACTION_SIZE, vocabulary=language.size)
     if resume:
         state = _load(run, config, language, layout)
     else:
@@ -346,5 +347,5 @@ def train_online(
             if on_cycle is not None:
                 on_cycle(state, row)
     if config.record:
-        write_recording(run, config, language, sizes)
+        write_recording(run, config, sizes)
     return last

@@ -16,6 +16,7 @@ import numpy as np
 
 from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
+from lanro.env.language import INSTRUCTION_LENGTH
 from lanro.relabel.core import RelabelConfig, relabel_outcome, sample_steps
 
 
@@ -33,7 +34,13 @@ class HindsightSampling:
 class EpisodeReplay:
     """FIFO replay of whole episodes, sampled uniformly by transition."""
 
-    def __init__(self, capacity: int, observation_size: int, action_size: int, instruction_length: int = 4):
+    def __init__(
+        self,
+        capacity: int,
+        observation_size: int,
+        action_size: int,
+        instruction_length: int = INSTRUCTION_LENGTH,
+    ):
         if capacity < 1:
             raise ValueError(f"replay capacity must be positive, got {capacity}")
         self.capacity = capacity
@@ -87,7 +94,9 @@ class EpisodeReplay:
         self.lengths.append(n)
         self.expert_step.append(step)
         self.expert_tokens.append(
-            record.hindsight_tokens[step].copy() if step != NO_STEP else np.zeros(4, np.int64)
+            record.hindsight_tokens[step].copy()
+            if step != NO_STEP
+            else np.zeros(INSTRUCTION_LENGTH, np.int64)
         )
         self.contact_step.append(record.wrong_contact_step)
         self.predicted_tokens.append(None)
@@ -132,11 +141,6 @@ class EpisodeReplay:
         for position, words in zip(positions, tokens, strict=True):
             self.predicted_tokens[position] = np.asarray(words, dtype=np.int64)
 
-    def episode_states(self, position: int, end: int) -> np.ndarray:
-        """States o_0..o_end and the next state of transition ``end`` of a live episode (for HIPSS)."""
-        start = self.starts[position]
-        return np.vstack([self.state[start : start + end + 1], self.next_state[start + end]])
-
     def hindsight_sources(
         self, use_expert: bool, use_predictions: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -153,7 +157,7 @@ class EpisodeReplay:
                 steps.append(self.contact_step[i])
                 tokens.append(self.predicted_tokens[i])
         if not positions:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, INSTRUCTION_LENGTH), np.int64)
         return np.array(positions), np.array(steps, dtype=np.int64), np.stack(tokens)
 
     def sample(
