@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "src"
 
 # layer of each part of the package; a part may import its own modules and any lower layer
-FOUNDATION = ("lanro", "atomic", "locking", "file_hashes", "commands", "progress", "threads")
+FOUNDATION = ("lanro", "atomic", "locking", "file_hashes", "commands", "progress", "stopping", "threads")
 LAYERS: dict[str, int] = {
     **dict.fromkeys(FOUNDATION, 0),
     "env": 1,

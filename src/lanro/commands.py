@@ -12,37 +12,14 @@ from __future__ import annotations
 import argparse
 import errno
 import math
-import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 
 from lanro.atomic import ReplaceRefused
 from lanro.locking import Busy
+from lanro.stopping import Terminated, stop_on_signals
 
 EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 3, 130, 143
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C: the command stops cleanly, keeping what can be resumed."""
-
-
-@contextmanager
-def terminate_like_interrupt() -> Iterator[None]:
-    """While the block runs (in the main thread), SIGTERM raises :class:`Terminated`."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 class UserError(Exception):
@@ -196,7 +173,7 @@ def run_command(
     same and exits 143.
     """
     try:
-        with terminate_like_interrupt():
+        with stop_on_signals():
             return body()
     except UserError as error:
         return fail(prog, str(error), error.code)

@@ -6,6 +6,17 @@ import os
 
 from tqdm import tqdm
 
+from lanro.stopping import check_stop
+
+
+class StoppingBar(tqdm):
+    """A progress bar whose every step also checks for a Ctrl-C or SIGTERM a library swallowed."""
+
+    def update(self, n: float | None = 1) -> bool | None:
+        """Advance by ``n``, after :func:`lanro.stopping.check_stop`."""
+        check_stop()
+        return super().update(n)
+
 
 def progress_disabled() -> bool:
     """Whether progress bars are switched off."""
@@ -14,4 +25,4 @@ def progress_disabled() -> bool:
 
 def progress_bar(total: int, unit: str, desc: str) -> tqdm:
     """A tqdm bar sized to the terminal."""
-    return tqdm(total=total, unit=unit, desc=desc, dynamic_ncols=True, disable=progress_disabled())
+    return StoppingBar(total=total, unit=unit, desc=desc, dynamic_ncols=True, disable=progress_disabled())

@@ -14,7 +14,10 @@ import pytest
 
 from lanro.collect.collector import collect, partial_dir
 from lanro.collect.config import CollectConfig
+from lanro.commands import run_command
+from lanro.progress import progress_bar
 from lanro.runtime.run_dir import RunDirectory
+from lanro.stopping import check_stop
 from lanro.train.cli import main as train
 from tests.reliability.checks import error_lines
 
@@ -50,7 +53,7 @@ def wait_for(condition, within_s: float = 120.0) -> None:
         time.sleep(0.05)
 
 
-def signal_midway(process: subprocess.Popen, signum: int, unfinished) -> None:
+def signal_midway(process: subprocess.Popen, signum: int, unfinished) -> str:
     """Send ``signum`` while the command is certainly mid-way: it is frozen (SIGSTOP) first, checked
     to be running with ``unfinished()`` true, and the signal is delivered as it resumes."""
     process.send_signal(signal.SIGSTOP)
@@ -59,6 +62,24 @@ def signal_midway(process: subprocess.Popen, signum: int, unfinished) -> None:
         process.send_signal(signum)
     finally:
         process.send_signal(signal.SIGCONT)
+    return signal_state(process.pid)
+
+
+def signal_state(pid: int) -> str:
+    """Each thread's blocked, ignored and caught signals (for a failure's message)."""
+    lines = []
+    for task in sorted(Path(f"/proc/{pid}/task").glob("*")):
+        try:
+            status = (task / "status").read_text()
+        except OSError:
+            continue
+        fields = [
+            line
+            for line in status.splitlines()
+            if line.startswith(("Name", "SigBlk", "SigIgn", "SigCgt", "SigPnd", "ShdPnd"))
+        ]
+        lines.append(" ".join(fields))
+    return "; ".join(lines)
 
 
 @pytest.fixture(scope="module")
@@ -75,12 +96,12 @@ def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference,
     process = start("lanro.collect.cli", [*ARGS, "--out", out])
     try:
         wait_for(lambda: len(list((partial_dir(out) / "shards").glob("*.npz"))) >= 1)
-        signal_midway(process, signum, lambda: not out.exists())
+        state = signal_midway(process, signum, lambda: not out.exists())
         _, err = process.communicate(timeout=60)
     finally:
         process.kill()  # never outlives the test
     lines = error_lines(err)
-    assert process.returncode == code, err
+    assert process.returncode == code, f"{err}\nsignal state when signalled: {state}"
     assert "Traceback" not in err and len(lines) == 1, err
     assert word in lines[0] and "--resume" in lines[0]
     assert not out.exists()
@@ -143,3 +164,27 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
     assert process.returncode == 130, err
     assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, code, capsys):
+    """A library that clears the KeyboardInterrupt a signal raised cannot make the command run on."""
+    steps = []
+
+    def body() -> int:
+        bar = progress_bar(10, "step", "work")
+        for step in range(10):
+            if step == 3:
+                try:  # a library swallowing the signal's exception
+                    os.kill(os.getpid(), signum)
+                    time.sleep(1.0)
+                except KeyboardInterrupt:
+                    pass
+            bar.update(1)
+            steps.append(step)
+        return 0
+
+    assert run_command("lanro-test", body, on_interrupt=lambda: "nothing was written") == code
+    assert steps == [0, 1, 2]
+    assert "nothing was written" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is not None and check_stop() is None  # handlers restored

@@ -151,6 +151,19 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
     ]
 
 
+def encode_each(encoders: list[LanguageEncoder], instructions: Instructions) -> list[LanguageFeatures]:
+    """:func:`encode_together` in plain autograd: each encoder's own ``nn.GRU`` (features of encoders
+    that take no gradient come out detached)."""
+    features = []
+    for encoder in encoders:
+        if any(p.requires_grad for p in encoder.parameters()):
+            features.append(encoder(instructions))
+        else:
+            with torch.no_grad():
+                features.append(encoder(instructions))
+    return features
+
+
 class Actor(nn.Module):
     """pi(a | o, g): obs features Linear(obs -> 128) + ReLU and language features (32), then
     Linear(160 -> 256) + ReLU -> mean and log-std heads; a tanh-squashed Gaussian."""

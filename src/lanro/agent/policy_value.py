@@ -2,18 +2,21 @@
 
 The minimum's gradient reaches, in each row, only the critic that attains it. Autograd would still run
 the backward pass through every critic on every row (with zeros on the rows another critic won), so
-:func:`policy_value` keeps each critic's activations for its own rows only and backpropagates each row
-through that critic alone: the same gradient (to the action only, as the critics are frozen) with half
-the policy path's backward work for twin critics.
+:func:`policy_value` finds each row's minimising critic without a graph, and its backward pass runs each
+critic's own action path (:meth:`Critic.hidden_from`, :meth:`Critic.value_from`, under autograd) on
+the rows that critic won only: the same gradient (to the action only, as the critics are frozen) with
+half the policy path's backward work for twin critics, and no copy of the critic's layers here.
+:func:`policy_value_autograd` is the plain-autograd path the agent takes with ``Kernels.plain()``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 
 from lanro.agent.networks import Critic
-
-_relu_backward = torch.ops.aten.threshold_backward  # the gradient autograd gives ReLU: zero where out <= 0
 
 
 class _PolicyValue(torch.autograd.Function):
@@ -21,46 +24,44 @@ class _PolicyValue(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, action: torch.Tensor, critics: list[Critic], *state_parts: torch.Tensor) -> torch.Tensor:
-        """(B,) minimum over the critics; keeps each critic's activations on the rows it wins."""
-        activations = [
-            critic.hidden_from(part, action) for critic, part in zip(critics, state_parts, strict=True)
-        ]
-        values = [critic.value_from(hidden) for critic, (_, hidden) in zip(critics, activations, strict=True)]
+        """(B,) minimum over the critics; keeps each critic's state part on the rows it won."""
+        values = torch.stack(
+            [
+                critic.value_from(critic.hidden_from(part, action)[1])
+                for critic, part in zip(critics, state_parts, strict=True)
+            ]
+        )
         if len(critics) == 1:
             ctx.rows = [None]
-            value, saved = values[0], list(activations[0])
+            value = values[0]
+            kept = [state_parts[0].clone()]  # the data path reuses the state part's memory
         else:
-            value, winner = torch.stack(values).min(dim=0)
+            value, winner = values.min(dim=0)
             ctx.rows = [torch.nonzero(winner == i).squeeze(1) for i in range(len(critics))]
-            saved = [
-                tensor.index_select(0, rows)
-                for rows, pair in zip(ctx.rows, activations, strict=True)
-                for tensor in pair
-            ]
-        weights = [w.detach() for c in critics for w in (c.action.weight, c.head_action.weight, c.out.weight)]
-        ctx.save_for_backward(*saved, *weights)
-        ctx.action_shape = action.shape
+            kept = [part.index_select(0, rows) for part, rows in zip(state_parts, ctx.rows, strict=True)]
+        ctx.critics = critics
+        ctx.save_for_backward(action, *kept)
         return value
 
     @staticmethod
     def backward(ctx, grad_value: torch.Tensor):
-        """The action's gradient, each row through its minimising critic; none for the rest."""
-        saved = ctx.saved_tensors
-        count = len(ctx.rows)
-        activations, weights = saved[: 2 * count], saved[2 * count :]
-        grad_action = grad_value.new_empty(ctx.action_shape)
-        for i, rows in enumerate(ctx.rows):
-            features, hidden = activations[2 * i], activations[2 * i + 1]
-            action_weight, head_weight, out_weight = weights[3 * i : 3 * i + 3]
-            grad = grad_value if rows is None else grad_value.index_select(0, rows)
-            grad_hidden = _relu_backward(grad[:, None] * out_weight, hidden, 0.0)
-            grad_features = _relu_backward(grad_hidden @ head_weight, features, 0.0)
-            grad_rows = grad_features @ action_weight
+        """The action's gradient, each row through its minimising critic's own layers; none for the rest."""
+        action, *state_parts = ctx.saved_tensors
+        grad_action = torch.zeros_like(action)
+        for critic, part, rows in zip(ctx.critics, state_parts, ctx.rows, strict=True):
+            if rows is not None and not len(rows):
+                continue
+            chosen = action if rows is None else action.index_select(0, rows)
+            upstream = grad_value if rows is None else grad_value.index_select(0, rows)
+            with torch.enable_grad():  # ``part`` holds the rows this critic won
+                chosen = chosen.detach().requires_grad_(True)
+                value = critic.value_from(critic.hidden_from(part, chosen)[1])
+                (grad_rows,) = torch.autograd.grad(value, chosen, upstream)
             if rows is None:
                 grad_action = grad_rows
             else:
                 grad_action.index_copy_(0, rows, grad_rows)
-        return (grad_action, None, *([None] * count))
+        return (grad_action, None, *([None] * len(state_parts)))
 
 
 def policy_value(
@@ -71,4 +72,31 @@ def policy_value(
     The critics are frozen: the gradient flows to ``action`` only, each row through the critic that
     attains its minimum (the first one on a tie, as ``torch.min``). The state parts are not modified.
     """
-    return _PolicyValue.apply(action, list(critics), *[part.detach() for part in state_parts])
+    with torch.no_grad():
+        parts = [part.detach() for part in state_parts]
+    return _PolicyValue.apply(action, list(critics), *parts)
+
+
+@contextmanager
+def frozen(modules: list[Critic]) -> Iterator[None]:
+    """The modules' parameters take no gradient inside the block (restored after)."""
+    parameters = [p for module in modules for p in module.parameters() if p.requires_grad]
+    for parameter in parameters:
+        parameter.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for parameter in parameters:
+            parameter.requires_grad_(True)
+
+
+def policy_value_autograd(
+    critics: list[Critic], state_parts: list[torch.Tensor], action: torch.Tensor
+) -> torch.Tensor:
+    """:func:`policy_value` in plain autograd: every critic's backward on every row."""
+    with frozen(list(critics)):
+        values = [
+            critic.value_from(critic.hidden_from(part.detach(), action)[1])
+            for critic, part in zip(critics, state_parts, strict=True)
+        ]
+    return torch.stack(values).min(dim=0).values

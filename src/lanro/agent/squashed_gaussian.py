@@ -61,3 +61,14 @@ def squashed_sample(
     reaches ``mean`` and ``log_std`` as autograd's would through the same formulas."""
     noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
     return _SquashedSample.apply(mean, log_std, noise)
+
+
+def squashed_sample_autograd(
+    mean: torch.Tensor, log_std: torch.Tensor, generator: torch.Generator | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`squashed_sample` in plain autograd: the same noise draw and formulas."""
+    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+    raw = mean + log_std.exp() * noise
+    correction = 2.0 * (F.softplus(-2.0 * raw) + raw - LOG_2)  # -log(1 - tanh(u)^2)
+    log_prob = (correction - log_std - 0.5 * noise * noise).sum(1) - HALF_LOG_2PI * mean.shape[1]
+    return torch.tanh(raw), log_prob

@@ -1,0 +1,71 @@
+"""Ctrl-C and SIGTERM, remembered until the command stops.
+
+A signal's handler raises ``KeyboardInterrupt`` wherever the main thread is. CPython lets C code that
+calls back into Python clear an exception it did not expect (an optional import inside a library's
+initialisation, an attribute lookup), and a ``KeyboardInterrupt`` raised there is lost: the command
+would run on as if nothing had been pressed. So the handler also records the signal, and
+:func:`check_stop` (called at every progress step of a long loop) raises it again.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+HELD = (signal.SIGINT, signal.SIGTERM)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the command stops cleanly, keeping what can be resumed."""
+
+
+class StopHandler:
+    """A signal handler that records the signal and raises ``KeyboardInterrupt`` (SIGTERM:
+    :class:`Terminated`)."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+    def stop(self) -> KeyboardInterrupt:
+        """The exception that stops the command."""
+        return Terminated() if self.received == signal.SIGTERM else KeyboardInterrupt()
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        """Record ``signum`` and stop."""
+        self.received = signum
+        raise self.stop()
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """While the block runs (in the main thread): Ctrl-C (unless it is ignored, as in a background job)
+    and SIGTERM stop the command, even where a library swallowed the first ``KeyboardInterrupt``.
+    Signals a parent left blocked are unblocked for the block."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    handler = StopHandler()
+    previous = {}
+    for signum in HELD:
+        if signal.getsignal(signum) is not signal.SIG_IGN or signum == signal.SIGTERM:
+            previous[signum] = signal.signal(signum, handler)
+    mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+def check_stop() -> None:
+    """Raise the stop a Ctrl-C or SIGTERM asked for, if one was received (and perhaps swallowed)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in HELD:
+        handler = signal.getsignal(signum)
+        if isinstance(handler, StopHandler) and handler.received is not None:
+            raise handler.stop()
