@@ -1,14 +1,14 @@
-"""Interleaved A/B of the update's hand-written backward passes against plain autograd.
+"""Interleaved A/B of the update's hand-written backward pass (the grouped GRU) against plain autograd.
 
     .venv/bin/python benchmarks/kernels_ab.py [--updates 10] [--repeats 40] [--batch 1024]
 
-Five agents with the same weights learn from the same 10,000 real transitions (random-policy Default
-episodes), batch 1024, one torch thread: one with every hand-written backward pass (``Kernels()``), one
-with plain autograd everywhere (``Kernels.plain()``), and three with one pass switched to plain
-autograd each (the grouped GRU, the squashed sample, the policy value). Rounds run the five in a
-rotating order, ``--updates`` updates each, so a round compares runs seconds apart on a noisy machine.
-For each pass it prints the median over rounds of (time with plain autograd) / (time with the pass),
-with a 95 % bootstrap interval: above 1 the pass pays for its code.
+Two agents with the same weights learn from the same 10,000 real transitions (random-policy Default
+episodes), batch 1024, one torch thread: one with the hand-written pass (``Kernels()``), one with plain
+autograd (``Kernels.plain()``). Rounds alternate the two (a rotating order), ``--updates`` updates
+each, so a round compares runs seconds apart on a noisy machine. It prints the median over rounds of
+(time with plain autograd) / (time with the pass), with a 95 % bootstrap interval: above 1 the pass
+pays for its code. (The squashed sample's and the policy value's hand-written passes, measured the
+same way, did not pay and were removed: docs/benchmarks.md.)
 """
 
 from __future__ import annotations
@@ -26,14 +26,8 @@ from lanro.env.robot import ACTION_SIZE
 from lanro.runtime.rollout import rollout
 from lanro.train.replay import EpisodeReplay
 
-VARIANTS = {
-    "hand-written": Kernels(),
-    "plain autograd": Kernels.plain(),
-    "plain GRU": Kernels(grouped_gru=False),
-    "plain sample": Kernels(squashed_sample=False),
-    "plain policy value": Kernels(policy_value=False),
-}
-PASSES = {"grouped GRU": "plain GRU", "squashed sample": "plain sample", "policy value": "plain policy value"}
+VARIANTS = {"hand-written": Kernels(), "plain autograd": Kernels.plain()}
+PASSES = {"grouped GRU": "plain autograd"}
 
 
 def replay_of_random_episodes(episodes: int) -> EpisodeReplay:
@@ -95,8 +89,6 @@ def main() -> None:
     for label, variant in PASSES.items():
         median, low, high = median_interval(np.array(times[variant]) / hand)
         print(f"    {label:<16} {median:5.3f} ({low:5.3f}-{high:5.3f})")
-    median, low, high = median_interval(np.array(times["plain autograd"]) / hand)
-    print(f"    {'all three':<16} {median:5.3f} ({low:5.3f}-{high:5.3f})")
 
 
 if __name__ == "__main__":

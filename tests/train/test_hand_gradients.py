@@ -1,5 +1,5 @@
-"""The update's hand-written backward passes (grouped GRU, squashed Gaussian, policy value) against
-autograd, and the agent's plain-autograd switch (``Kernels``) giving the same updates."""
+"""The update's hand-written backward pass (the grouped GRU) against autograd, the agent's
+plain-autograd switch (``Kernels``) giving the same updates, and the squashed Gaussian sample."""
 
 import numpy as np
 import pytest
@@ -9,9 +9,8 @@ from torch import nn
 from lanro.agent.batch import Batch
 from lanro.agent.grouped_gru import grouped_gru
 from lanro.agent.lcsac import Kernels, LcsacAgent, SacConfig, Sizes
-from lanro.agent.networks import Critic, LanguageFeatures, last_words
-from lanro.agent.policy_value import policy_value, policy_value_autograd
-from lanro.agent.squashed_gaussian import _SquashedSample, squashed_sample, squashed_sample_autograd
+from lanro.agent.networks import last_words
+from lanro.agent.squashed_gaussian import squashed_sample
 
 PADDED = torch.tensor([[8, 7, 5, 6], [4, 7, 3, 0], [4, 2, 0, 0], [8, 7, 1, 6], [5, 0, 0, 0]])
 FULL = torch.tensor([[8, 7, 5, 6], [8, 7, 1, 6], [4, 7, 3, 6]])
@@ -68,10 +67,9 @@ def test_squashed_sample_passes_gradcheck(outputs):
     torch.manual_seed(1)
     mean = torch.randn(6, 3, dtype=torch.float64, requires_grad=True)
     log_std = (torch.randn(6, 3, dtype=torch.float64) - 1).requires_grad_()
-    noise = torch.randn(6, 3, dtype=torch.float64)
 
     def sample(m, s):
-        action, log_prob = _SquashedSample.apply(m, s, noise)
+        action, log_prob = squashed_sample(m, s, torch.Generator().manual_seed(4))
         return {"both": (action, log_prob), "action": action, "log_prob": log_prob}[outputs]
 
     assert torch.autograd.gradcheck(sample, (mean, log_std))
@@ -91,17 +89,12 @@ def test_squashed_sample_is_the_tanh_transformed_gaussian():
 
 @pytest.mark.parametrize(
     "kernels",
-    [
-        Kernels.plain(),
-        Kernels(grouped_gru=False),
-        Kernels(squashed_sample=False),
-        Kernels(policy_value=False),
-    ],
-    ids=["plain", "plain-gru", "plain-sample", "plain-policy-value"],
+    [Kernels.plain(), Kernels(grouped_gru=False)],
+    ids=["plain", "plain-gru"],
 )
 @pytest.mark.parametrize(("alpha", "bc_weight", "one_hot"), [(None, 0.0, False), (0.1, 1.0, True)])
 def test_the_plain_autograd_path_gives_the_same_updates(kernels, alpha, bc_weight, one_hot):
-    """Each hand-written backward pass, switched to plain autograd, leaves three updates unchanged."""
+    """The hand-written backward pass, switched to plain autograd, leaves three updates unchanged."""
     sizes = Sizes(observation=10, action=3, vocabulary=9)
     config = SacConfig(batch_size=128, alpha=alpha, bc_weight=bc_weight, one_hot=one_hot, target_every=2)
     rng = np.random.default_rng(0)
@@ -129,40 +122,3 @@ def test_the_plain_autograd_path_gives_the_same_updates(kernels, alpha, bc_weigh
     )
     for left, right in zip(mine, theirs, strict=True):
         torch.testing.assert_close(left, right, rtol=1e-4, atol=5e-5)
-
-
-@pytest.mark.parametrize("count", [1, 2])
-def test_policy_value_equals_its_plain_autograd_path(count):
-    torch.manual_seed(1)
-    critics = [Critic(10, 3, 9) for _ in range(count)]
-    obs, action = torch.randn(64, 10), torch.tanh(torch.randn(64, 3)).requires_grad_()
-    language = LanguageFeatures(torch.randn(3, 32), torch.randint(0, 3, (64,)))
-    parts = [critic.state_part(obs, language) for critic in critics]
-    before = [part.clone() for part in parts]
-    plain_action = action.detach().clone().requires_grad_()
-    upstream = torch.randn(64)
-    (policy_value(critics, parts, action) * upstream).sum().backward()
-    (policy_value_autograd(critics, parts, plain_action) * upstream).sum().backward()
-    torch.testing.assert_close(action.grad, plain_action.grad, rtol=1e-5, atol=1e-7)
-    assert all(p.grad is None for critic in critics for p in critic.parameters())  # the critics are frozen
-    for part, kept in zip(parts, before, strict=True):
-        torch.testing.assert_close(part, kept, rtol=0, atol=0)
-
-
-def test_squashed_sample_equals_its_plain_autograd_path():
-    mean = torch.randn(32, 3, dtype=torch.float64, requires_grad=True)
-    log_std = torch.randn(32, 3, dtype=torch.float64).clamp(-3, 1).requires_grad_()
-    fast = squashed_sample(mean, log_std, torch.Generator().manual_seed(2))
-    plain = squashed_sample_autograd(mean, log_std, torch.Generator().manual_seed(2))
-    upstream = torch.randn(32, 3, dtype=torch.float64), torch.randn(32, dtype=torch.float64)
-    grads = []
-    for action, log_prob in (fast, plain):
-        grads.append(
-            torch.autograd.grad(
-                (action * upstream[0]).sum() + (log_prob * upstream[1]).sum(), [mean, log_std]
-            )
-        )
-    for left, right in zip(*grads, strict=True):
-        torch.testing.assert_close(left, right)
-    for left, right in zip(fast, plain, strict=True):
-        torch.testing.assert_close(left, right)

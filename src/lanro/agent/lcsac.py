@@ -23,8 +23,8 @@ import torch.nn.functional as F
 from lanro.agent.batch import Batch
 from lanro.agent.networks import Actor, Critics, Instructions, encode_each, encode_together
 from lanro.agent.normaliser import ObservationNormaliser
-from lanro.agent.policy_value import policy_value, policy_value_autograd
-from lanro.agent.squashed_gaussian import squashed_sample, squashed_sample_autograd
+from lanro.agent.policy_value import policy_value
+from lanro.agent.squashed_gaussian import squashed_sample
 from lanro.env.language import INSTRUCTION_LENGTH
 
 
@@ -53,19 +53,17 @@ class SacConfig:
 
 @dataclass(frozen=True)
 class Kernels:
-    """Which hand-written backward passes the update uses (docs/training.md). Each has a plain-autograd
-    path that gives the same update (tested equal); ``Kernels.plain()`` takes them all, for checking and
-    for the A/B benchmark (``benchmarks/kernels_ab.py``). Not part of a run's configuration: the
-    results do not depend on it."""
+    """Which hand-written backward passes the update uses (docs/training.md). Only the grouped GRU's
+    pays for its code in the interleaved A/B (``benchmarks/kernels_ab.py``); it has a plain-autograd
+    path that gives the same update (tested equal), taken with ``Kernels.plain()``. Not part of a
+    run's configuration: the results do not depend on it."""
 
     grouped_gru: bool = True  # the five language GRUs as one group with its own backward
-    squashed_sample: bool = True  # the tanh-Gaussian sample and log-probability
-    policy_value: bool = True  # the policy path through the minimising critic only
 
     @classmethod
     def plain(cls) -> Kernels:
         """Plain autograd everywhere."""
-        return cls(grouped_gru=False, squashed_sample=False, policy_value=False)
+        return cls(grouped_gru=False)
 
 
 @dataclass(frozen=True)
@@ -87,8 +85,6 @@ class LcsacAgent:
         self.sizes, self.config = sizes, config
         self.kernels = kernels or Kernels()
         self._encode = encode_together if self.kernels.grouped_gru else encode_each
-        self._sample = squashed_sample if self.kernels.squashed_sample else squashed_sample_autograd
-        self._policy_value = policy_value if self.kernels.policy_value else policy_value_autograd
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
@@ -136,7 +132,7 @@ class LcsacAgent:
             languages[1 + count :],
         )
         with torch.no_grad():
-            next_action, next_log_prob = self._sample(
+            next_action, next_log_prob = squashed_sample(
                 *self.actor.distribution_from(next_state, language.detach()), self.generator
             )
             next_q = self.targets.from_language(next_state, next_action, target_languages).min(dim=0).values
@@ -144,13 +140,13 @@ class LcsacAgent:
             if config.clip_target:
                 target = target.clamp(self.q_min, 0.0)
         mean, log_std = self.actor.distribution_from(state, language)
-        action, log_prob = self._sample(mean, log_std, self.generator)
+        action, log_prob = squashed_sample(mean, log_std, self.generator)
         critics = list(self.critics.members)
         state_parts = [
             critic.state_part(state, critic_language)
             for critic, critic_language in zip(critics, critic_languages, strict=True)
         ]
-        q_pi = self._policy_value(critics, state_parts, action)  # before the data path reuses the parts
+        q_pi = policy_value(critics, state_parts, action)  # before the data path reuses the state parts
         q_data = torch.stack(
             [
                 critic.q_from(state_part, batch.action, last_use=True)
