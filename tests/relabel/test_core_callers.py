@@ -8,38 +8,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanro.datasets.episode import EpisodeRecord
 from lanro.relabel.core import RelabelConfig, Strategy, candidate_steps
 from lanro.relabel.hindsight import Hindsight, relabelled_record
 from lanro.train.replay import EpisodeReplay, HindsightSampling
+from tests.train.test_replay import HINDSIGHT, episode
 
-HINDSIGHT = np.array([8, 7, 1, 6])
-
-
-def episode(length: int, signal: int) -> EpisodeRecord:
-    """An episode whose state column 0 is the step index; its expert signal at ``signal``."""
-    flags = np.arange(length) == signal
-    tokens = np.zeros((length, 4), dtype=np.int64)
-    tokens[signal] = HINDSIGHT
-    states = np.zeros((length, 3), dtype=np.float32)
-    states[:, 0] = np.arange(length)
-    return EpisodeRecord(
-        seed=0,
-        instruction="touch the red square",
-        instruction_tokens=np.array([8, 7, 5, 6]),
-        states=states,
-        next_states=states + 1,
-        actions=np.zeros((length, 3), np.float32),
-        rewards=np.full(length, -1.0, np.float32),
-        terminated=np.zeros(length, bool),
-        truncated=np.arange(length) == length - 1,
-        success=np.zeros(length, bool),
-        wrong_contact=flags.copy(),
-        hindsight=flags,
-        hindsight_tokens=tokens,
-        hindsight_instruction="touch the blue square",
-    )
-
+STEP = 1  # the state column holding the step index
 
 cases = st.integers(1, 50).flatmap(
     lambda length: st.tuples(
@@ -59,18 +33,18 @@ cases = st.integers(1, 50).flatmap(
 def test_the_online_sampler_and_the_dataset_relabeller_agree(case):
     length, signal, strategy, k, achieved, other, seed = case
     config = RelabelConfig(strategy, k, reward_achieved=achieved, reward_other=other, seed=seed)
-    record = episode(length, signal)
+    record = episode(0, length, signal)
     offline = relabelled_record(
         record, 0, Hindsight(signal, "touch the blue square", HINDSIGHT), "heir", config
     )
     chosen = offline.source_steps
     assert set(chosen.tolist()) <= set(candidate_steps(strategy, signal, length, k).tolist())
 
-    replay = EpisodeReplay(64, 3, 3)
+    replay = EpisodeReplay(64, 4, 3)
     replay.add(record)
     sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
     batch = replay.sample(40, np.random.default_rng(seed), HindsightSampling(config, ratio=1.0), sources)
-    steps = batch.state.numpy()[:, 0].astype(np.int64)
+    steps = batch.state.numpy()[:, STEP].astype(np.int64)
     candidates = set(candidate_steps(strategy, signal, length, k).tolist())
     assert set(steps.tolist()) <= candidates
     offline_reward = dict(zip(chosen.tolist(), offline.rewards.tolist(), strict=True))
@@ -92,15 +66,15 @@ def test_the_online_sampler_and_the_dataset_relabeller_agree(case):
 def test_termination_follows_the_environment_in_both(case):
     length, signal = case
     config = RelabelConfig(Strategy.FINAL, k=3)
-    record = episode(length, signal)
+    record = episode(0, length, signal)
     for terminate in (False, True):
         offline = relabelled_record(record, 0, Hindsight(signal, "x", HINDSIGHT), "heir", config, terminate)
-        replay = EpisodeReplay(64, 3, 3)
+        replay = EpisodeReplay(64, 4, 3)
         replay.add(record)
         sampling = HindsightSampling(config, ratio=1.0, terminate_on_success=terminate)
         sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
         batch = replay.sample(30, np.random.default_rng(0), sampling, sources)
-        at_signal = batch.state.numpy()[:, 0] == signal
+        at_signal = batch.state.numpy()[:, STEP] == signal
         assert (batch.terminated.numpy()[at_signal] == float(terminate)).all()
         assert (batch.terminated.numpy()[~at_signal] == 0).all()
         assert offline.terminated.tolist() == ((offline.source_steps == signal) & terminate).tolist()
