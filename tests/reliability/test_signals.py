@@ -170,6 +170,8 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
 def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, code, capsys):
     """A library that clears the KeyboardInterrupt a signal raised cannot make the command run on."""
     steps = []
+    # as in a terminal (a test run in the background, e.g. under nohup, ignores SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def body() -> int:
         bar = progress_bar(10, "step", "work")
@@ -184,7 +186,10 @@ def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, 
             steps.append(step)
         return 0
 
-    assert run_command("lanro-test", body, on_interrupt=lambda: "nothing was written") == code
+    try:
+        assert run_command("lanro-test", body, on_interrupt=lambda: "nothing was written") == code
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert steps == [0, 1, 2]
     assert "nothing was written" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGTERM) is not None and check_stop() is None  # handlers restored
