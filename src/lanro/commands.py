@@ -10,6 +10,7 @@ fix), 2 a bad argument, 3 a quality gate not passed (HIPSS), 130 interrupted (Ct
 from __future__ import annotations
 
 import argparse
+import copy
 import errno
 import math
 import sys
@@ -30,8 +31,33 @@ class UserError(Exception):
         self.code = code
 
 
+def _worth_showing(default: object) -> bool:
+    return not (default is None or default is False or default == argparse.SUPPRESS)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """``--help`` shows every option's default, and descriptions keep their line breaks."""
+
+    def add_argument(self, action: argparse.Action) -> None:  # noqa: D102 - argparse's hook
+        if not action.help and action.option_strings and _worth_showing(action.default):
+            action = copy.copy(action)
+            action.help = "default: %(default)s"
+        super().add_argument(action)
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        help_text = action.help or ""
+        if not _worth_showing(action.default) or "default" in help_text:  # or the text says it
+            return action.help  # nothing worth showing: unset, an off switch, or shown already
+        return super()._get_help_string(action)
+
+
 class LanroArgumentParser(argparse.ArgumentParser):
-    """An argument parser whose errors are a single line naming the option, then exit code 2."""
+    """An argument parser whose errors are a single line naming the option, then exit code 2, and whose
+    ``--help`` shows every default (:class:`HelpFormatter`)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs["formatter_class"] = HelpFormatter
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # noqa: D102 - argparse's hook
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -194,8 +194,8 @@ def run_pipeline(out: Path, episodes: int, workers: int) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``lanro-demo``."""
+def build_parser() -> LanroArgumentParser:
+    """``lanro-demo``'s arguments."""
     parser = LanroArgumentParser(
         prog="lanro-demo",
         description="Run the whole LANRO pipeline on a small budget (collect, relabel with HEIR and HIPSS, "
@@ -216,7 +216,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--mode", choices=[m.value for m in Mode], action="append", help="mode(s) to run (default: all four)"
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``lanro-demo``."""
+    args = build_parser().parse_args(argv)
     if not args.expert:
         return run_pipeline(args.out, args.pipeline_episodes, args.workers)
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pybullet as pb
 
-from lanro.env.sim import Simulation
+from lanro.env.sim import Simulation, pb
 
 URDF = "franka_panda/panda.urdf"
 BASE_POSITION = (-0.6, 0.0, 0.0)

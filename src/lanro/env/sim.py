@@ -5,8 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
+
+from lanro.env.quiet_import import import_quietly
+
+pb = import_quietly("pybullet")
 
 TIMESTEP = 1.0 / 500.0
 SUBSTEPS = 20

@@ -47,7 +47,6 @@ def build_parser() -> argparse.ArgumentParser:
         "  lanro-eval --policy runs/cs-hipss-1 --mode colorshape --episodes 200\n"
         "  lanro-eval --hipss runs/hipss-cs-noisy --dataset data/cs-other --out evals/hipss-cs\n"
         "  lanro-eval --compare runs/cs-lcsac-* runs/cs-heir-* runs/cs-hipss-* --plot curves.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--policy", help="a run directory (its latest checkpoint) or a checkpoint directory")

@@ -56,7 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
         "  lanro-relabel --with hipss --in data/cs-noisy --out data/cs-hipss\n"
         "  lanro-relabel --with hipss --model runs/hipss-cs-noisy --in data/cs-other \\\n"
         "                --out data/cs-other-hipss",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--with", dest="method", choices=METHODS, required=True, help="relabelling method")
     parser.add_argument(

@@ -60,7 +60,6 @@ def build_parser() -> argparse.ArgumentParser:
         "  lanro-train --online --mode default --prefill data/def-noisy --out runs/def-lcsac\n"
         "  lanro-train --offline --dataset data/cs-heir --steps 200000 --out runs/cs-heir-offline\n"
         "  lanro-train --resume runs/cs-hipss-1",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     kind = parser.add_mutually_exclusive_group(required=True)
     kind.add_argument("--online", action="store_true", help="train in the environment with rollout workers")
