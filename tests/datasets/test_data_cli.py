@@ -118,3 +118,20 @@ def test_camera_frames_are_lerobot_images(tmp_path, hf_offline):
 
     item = load_lerobot(tmp_path / "cam")[60]
     assert tuple(item["observation.images.front"].shape) == (3, 32, 40)
+
+
+def test_list_and_info_report_the_same_success_rate_for_a_relabelled_dataset(root, capsys):
+    from lanro.relabel.core import RelabelConfig
+    from lanro.relabel.pipeline import relabel_dataset
+
+    relabel_dataset(LanroDataset(root / "cs-small"), root / "cs-heir", "heir", RelabelConfig())
+    relabelled = LanroDataset(root / "cs-heir")
+    assert relabelled.num_episodes > LanroDataset(root / "cs-small").num_episodes  # relabelled ones added
+    capsys.readouterr()
+    assert main(["--root", str(root), "info", "cs-heir", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert main(["--root", str(root), "list"]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("cs-heir "))
+    assert f"{info['success_rate']:.1%}" in row.split()
+    assert info["success_rate"] == LanroDataset(root / "cs-small").rates()["success"]  # copies left out
+    shutil.rmtree(root / "cs-heir")

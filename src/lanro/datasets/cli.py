@@ -61,7 +61,7 @@ def cmd_list(args: argparse.Namespace) -> int:
         f"{'name':<24} {'mode':<11} {'episodes':>8} {'frames':>9} {'success':>8} {'fingerprint':<17} lineage"
     )
     for d in datasets:
-        success = d.episodes["success"].mean()
+        success = d.rates()["success"]
         print(
             f"{d.name:<24} {d.environment.mode:<11} {d.num_episodes:>8} {d.num_frames:>9} {success:>8.1%} "
             f"{d.fingerprint:<17} {lineage(d, by_fingerprint)}"
@@ -73,6 +73,7 @@ def summary(dataset: LanroDataset) -> dict:
     """The facts ``info`` prints; rates are over the original (collected) episodes."""
     facts = dataset.episodes
     original = facts["method"] == s.ORIGINAL
+    rates = dataset.rates()
     histogram = Counter(dataset.episode_instructions())
     relabelled = {
         method: {
@@ -93,13 +94,9 @@ def summary(dataset: LanroDataset) -> dict:
         "frames": dataset.num_frames,
         "original_episodes": int(original.sum()),
         "relabelled": relabelled,
-        "success_rate": float(facts["success"][original].mean()) if original.any() else 0.0,
-        "expert_signal_rate": float((facts["hindsight_step"][original] >= 0).mean())
-        if original.any()
-        else 0.0,
-        "wrong_contact_rate": float((facts["wrong_contact_step"][original] >= 0).mean())
-        if original.any()
-        else 0.0,
+        "success_rate": rates["success"],
+        "expert_signal_rate": rates["expert_signal"],
+        "wrong_contact_rate": rates["wrong_contact"],
         "cameras": [name for name, _, _ in dataset.shapes.images],
         "vocabulary": dataset.vocabulary,
         "instructions": dict(sorted(histogram.items(), key=lambda kv: (-kv[1], kv[0]))),

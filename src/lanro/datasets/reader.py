@@ -245,6 +245,19 @@ class LanroDataset:
         """What the dataset holds: environment, mode, vocabulary, source (collection or derivation)."""
         return self.meta["content"]
 
+    def rates(self) -> dict[str, float]:
+        """The dataset's reported figures, defined once (``lanro-data list`` and ``info`` both show
+        them): the share of its collected episodes (relabelled ones left out, as they are copies) that
+        succeeded at their last step, gave an expert signal, and touched a wrong object."""
+        original = self.episodes["method"] == s.ORIGINAL
+        if not original.any():
+            return {"success": 0.0, "expert_signal": 0.0, "wrong_contact": 0.0}
+        return {
+            "success": float(self.episodes["success"][original].mean()),
+            "expert_signal": float((self.episodes["hindsight_step"][original] >= 0).mean()),
+            "wrong_contact": float((self.episodes["wrong_contact_step"][original] >= 0).mean()),
+        }
+
     @property
     def environment(self) -> Environment:
         """The environment the episodes were recorded in (``meta/lanro.json``)."""
