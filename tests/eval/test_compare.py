@@ -48,3 +48,27 @@ def test_compare_groups_seeds_and_writes_a_figure(noisy_default, tmp_path, capsy
 def test_compare_refuses_a_run_without_metrics(tmp_path, capsys):
     assert main(["--compare", str(tmp_path)]) == 1
     assert "not a run directory" in capsys.readouterr().err
+
+
+def curve(seed, points, method="LCSAC", name=None):
+    from pathlib import Path
+
+    import numpy as np
+
+    from lanro.eval.compare import RunCurve
+
+    x = np.arange(1, points + 1, dtype=np.float64) * 100
+    return RunCurve(Path(name or f"run-{seed}-{points}"), method, "default", seed, x, x / x[-1], "updates")
+
+
+def test_the_table_counts_distinct_seeds_shows_spread_only_for_several_and_says_when_it_cuts():
+    from lanro.eval.compare import markdown_table
+
+    table = markdown_table(group([curve(1, 3), curve(2, 3), curve(2, 5, name="long")]))
+    assert "| default | LCSAC | 2 (3 runs) |" in table
+    assert "±" in table and "note: default LCSAC: cut to the shortest run (3 evaluations, up to 300)" in table
+    assert "long has 5 (up to 500)" in table
+    single = markdown_table(group([curve(4, 2, method="HEIR")]))
+    assert (
+        "| default | HEIR | 1 | 1.00 | 200 updates |" in single and "±" not in single and "note" not in single
+    )

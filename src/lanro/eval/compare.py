@@ -4,6 +4,7 @@ final success."""
 
 from __future__ import annotations
 
+import itertools
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,16 +90,31 @@ def aggregate(curves: list[RunCurve]) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return x, mean, error
 
 
+def seed_count(curves: list[RunCurve]) -> str:
+    """Distinct seeds, and the number of runs where some share a seed: ``2`` or ``2 (3 runs)``."""
+    seeds = len({c.seed for c in curves})
+    return str(seeds) if seeds == len(curves) else f"{seeds} ({len(curves)} runs)"
+
+
 def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
-    """Final success per group: mean ± standard error over seeds."""
+    """Final success per group: the mean, ± the standard error over runs where there are several;
+    then a note for every group whose runs were cut to the shortest one."""
     lines = ["| mode | method | seeds | final success | at |", "|---|---|---|---|---|"]
+    notes = []
     for (mode, method), curves in groups.items():
         x, mean, error = aggregate(curves)
+        spread = f" ± {error[-1]:.2f}" if len(curves) > 1 else ""
         lines.append(
-            f"| {mode} | {method} | {len(curves)} | {mean[-1]:.2f} ± {error[-1]:.2f} | "
+            f"| {mode} | {method} | {seed_count(curves)} | {mean[-1]:.2f}{spread} | "
             f"{int(x[-1]):,} {curves[0].x_label} |"
         )
-    return "\n".join(lines)
+        longest = max(curves, key=lambda c: len(c.x))
+        if len(longest.x) > len(x):
+            notes.append(
+                f"note: {mode} {method}: cut to the shortest run ({len(x)} evaluations, up to "
+                f"{int(x[-1]):,}); {longest.path.name} has {len(longest.x)} (up to {int(longest.x[-1]):,})"
+            )
+    return "\n".join(lines + (["", *notes] if notes else []))
 
 
 def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
@@ -114,12 +130,14 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
     panels = sorted({(mode, curves[0].x_label) for (mode, _), curves in groups.items()})
     figure, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), squeeze=False)
     for axis, (mode, x_label) in zip(axes[0], panels, strict=True):
+        styles = itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))
         for (group_mode, method), curves in groups.items():
             if group_mode != mode or curves[0].x_label != x_label:
                 continue
             x, mean, error = aggregate(curves)
-            axis.plot(x, mean, label=f"{method} ({len(curves)})")
-            axis.fill_between(x, mean - error, mean + error, alpha=0.25)
+            style = next(styles)  # markers and dashes apart: a one-point run shows, lines do not hide
+            axis.plot(x, mean, label=f"{method} ({seed_count(curves)})", marker=style[0], linestyle=style[1])
+            axis.fill_between(x, mean - error, mean + error, alpha=0.2)
             axis.set_xlabel(curves[0].x_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
         axis.set_ylabel("success rate")
