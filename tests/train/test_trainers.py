@@ -75,7 +75,7 @@ def test_offline_resume_continues_exactly(noisy_default, tmp_path):
 
 
 @pytest.mark.parametrize("hindsight", ["none", "heir", "hipss", "heir+hipss"])
-def test_online_runs_end_to_end(hindsight, tmp_path):
+def test_online_runs_end_to_end(hindsight, tmp_path, capsys):
     out = tmp_path / hindsight
     args = [
         "--online",
@@ -96,15 +96,22 @@ def test_online_runs_end_to_end(hindsight, tmp_path):
     successes = round(rows[-1]["eval_success"] * rows[-1]["eval_episodes"])
     assert (low, high) == pytest.approx(wilson_interval(successes, rows[-1]["eval_episodes"]))
     assert low <= rows[-1]["eval_success"] <= high and high - low > 0.1  # a handful of episodes: wide
+    said = capsys.readouterr().out
     if hindsight.startswith("hipss") or hindsight.endswith("hipss"):
         assert "hipss_active" in rows[-1]
+        # two short epochs never pass the gate, and the console says so
+        assert "HIPSS never passed its gate" in said and "no transition was relabelled" in said
+    else:
+        assert "HIPSS" not in said
 
 
-def test_online_resume_continues_the_step_count(tmp_path):
+def test_online_resume_continues_the_step_count(tmp_path, capsys):
     out = tmp_path / "run"
     base = ["--online", "--mode", "default", *ONLINE, "--workers", "0"]
     assert main([*base, "--epochs", "1", "--out", str(out)]) == 0
+    capsys.readouterr()
     assert main(["--resume", str(out), "--epochs", "2"]) == 0
+    assert f"resuming {out} after epoch 1 of 2 (100 env steps, 6 updates)" in capsys.readouterr().out
     rows = metrics(out)
     assert [r["epoch"] for r in rows] == [1, 2]
     assert [r["env_steps"] for r in rows] == [100, 200]

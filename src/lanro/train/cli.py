@@ -195,10 +195,14 @@ def run_online(
         if latest["updates"] is None:
             latest["updates"] = state.agent.updates
         rate = (state.agent.updates - latest["updates"]) / max(now - latest["clock"], 1e-9)
+        hipss = {}
+        if state.companion is not None:
+            hipss = {"hipss": "active" if state.companion.active else "below gate"}
         bar.set_postfix(
             updates=state.agent.updates,
             updates_per_s=f"{rate:.1f}",
             eval_success=latest["eval"],
+            **hipss,
             refresh=False,
         )
 
@@ -423,6 +427,8 @@ def train(
     if args.resume and not resume:
         print(f"{PROG}: {run.path} has no checkpoint yet: starting it from the beginning")
         run.truncate_metrics(-1)
+    elif resume:
+        print(f"{PROG}: {resume_point(run, config)}")
     if args.tensorboard:
         run.enable_tensorboard()
     try:
@@ -443,7 +449,41 @@ def train(
         f"{last.get('updates', 0)} updates and {last.get('env_steps', 0)} env steps; "
         f"checkpoint {run.agent_path}, metrics {run.path / 'metrics.jsonl'}"
     )
+    if isinstance(config, OnlineConfig) and config.uses_hipss:
+        print(f"{PROG}: {hipss_state(run.metrics(), config.hipss_gate)}")
     return 0
+
+
+def resume_point(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> str:
+    """Where a resumed run continues from: its last checkpoint (work after it is done again)."""
+    progress = run.progress()
+    if isinstance(config, OnlineConfig):
+        return (
+            f"resuming {run.path} after epoch {progress['epoch']} of {config.epochs} "
+            f"({progress['env_steps']} env steps, {progress['updates']} updates); an interrupted epoch "
+            "restarts from its beginning"
+        )
+    return (
+        f"resuming {run.path} at update {progress['updates']} of {config.steps}; updates after the "
+        "last checkpoint are done again"
+    )
+
+
+def hipss_state(rows: list[dict], gate: float) -> str:
+    """Whether HIPSS took part in an online run: since which epoch, or never (and why)."""
+    active = [index for index, row in enumerate(rows, 1) if row.get("hipss_active")]
+    meanings = [row["hipss_meaning"] for row in rows if row.get("hipss_meaning") is not None]
+    best = f"{max(meanings):.2f}" if meanings else "not measured yet (too few successful episodes)"
+    if active:
+        labelled = sum(int(row.get("hipss_labelled") or 0) for row in rows)
+        return (
+            f"HIPSS active since epoch {active[0]} (held-out meaning accuracy >= gate {gate:g}); it "
+            f"labelled {labelled} episodes with wrong-object contacts over the run's epochs"
+        )
+    return (
+        f"HIPSS never passed its gate: best held-out meaning accuracy {best} < {gate:g}, so no transition "
+        "was relabelled from its predictions; train longer (--epochs with --resume) or lower --hipss-gate"
+    )
 
 
 if __name__ == "__main__":
