@@ -193,3 +193,49 @@ def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, 
     assert steps == [0, 1, 2]
     assert "nothing was written" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGTERM) is not None and check_stop() is None  # handlers restored
+
+
+@pytest.mark.parametrize("command", ["collect", "train"])
+def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path):
+    """A terminal's Ctrl-C reaches every process of the group: the workers stay silent and are stopped,
+    the command prints its one line."""
+    out = tmp_path / "out"
+    if command == "collect":
+        argv = [*ARGS[:-2], "--workers", "2", "--out", out]
+        module, started = "lanro.collect.cli", lambda: any((partial_dir(out) / "shards").glob("*.npz"))
+    else:
+        argv = ["--online", "--mode", "default", "--workers", "2", "--epochs", "5", "--cycles", "4"]
+        argv += ["--episodes-per-worker", "1", "--updates-per-cycle", "2", "--batch-size", "32", "--out", out]
+        module, started = "lanro.train.cli", lambda: (out / "metrics.jsonl").is_file()
+    process = subprocess.Popen(
+        [sys.executable, "-m", module, *map(str, argv)],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+    try:
+        wait_for(started)
+        os.killpg(process.pid, signal.SIGINT)
+        _, err = process.communicate(timeout=90)
+    finally:
+        process.kill()
+    lines = error_lines(err)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
+    wait_for(lambda: not group_members(process.pid), within_s=30)  # no worker left behind
+
+
+def group_members(group: int) -> list[int]:
+    """The live processes of process group ``group``."""
+    members = []
+    for entry in Path("/proc").iterdir():
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if fields[0] != "Z" and int(fields[2]) == group:  # state, ppid, pgrp
+            members.append(int(entry.name))
+    return members

@@ -26,7 +26,7 @@ from lanro.env import Mode, ObservationLayout
 from lanro.env.robot import ACTION_SIZE
 from lanro.runtime.cluster import check_backend, ray_session
 from lanro.runtime.shards import load_shard, shard_is_intact, shard_path
-from lanro.runtime.worker_loop import serve
+from lanro.runtime.worker_loop import serve, start_workers, stop_workers
 
 STATE_FILE = "collect.json"
 
@@ -135,9 +135,9 @@ def run_shards(
     ]
     for _ in processes:
         tasks.put(None)
-    for process in processes:
-        process.start()
+    start_workers(processes)
     remaining = len(todo)
+    interrupted = True
     try:
         while remaining:
             try:
@@ -157,11 +157,9 @@ def run_shards(
                 raise OSError(*a)
             else:
                 raise RuntimeError(f"a collection worker failed: {a}")
+        interrupted = False
     finally:
-        for process in processes:
-            process.join(timeout=10.0)
-            if process.is_alive():
-                process.terminate()
+        stop_workers(processes, interrupted)
 
 
 def collection_metadata(config: CollectConfig) -> dict:

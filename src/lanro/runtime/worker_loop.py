@@ -6,6 +6,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import signal
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -35,3 +37,30 @@ def serve(tasks: mp.Queue, results: mp.Queue, parent: int, handle: Callable[[Any
     finally:
         if os.getppid() != parent:
             results.cancel_join_thread()
+
+
+def start_workers(processes: list[mp.Process]) -> None:
+    """Start worker processes that ignore Ctrl-C: a terminal sends it to the whole process group, and
+    the parent alone handles it (it stops the workers, and prints the one line), so a worker neither
+    prints a traceback nor dies half-way through writing. The workers start with SIGINT blocked, which
+    they inherit; SIGTERM still stops them."""
+    blocked = threading.current_thread() is threading.main_thread()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if blocked else None
+    try:
+        for process in processes:
+            process.start()
+    finally:
+        if previous is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def stop_workers(processes: list[mp.Process], interrupted: bool, timeout: float = 10.0) -> None:
+    """Wait for the workers to finish (up to ``timeout`` each), or stop them at once when the parent
+    was interrupted or failed."""
+    for process in processes:
+        if interrupted and process.is_alive():
+            process.terminate()
+        process.join(timeout=timeout)
+        if process.is_alive():
+            process.terminate()
+            process.join(timeout=timeout)

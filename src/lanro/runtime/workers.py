@@ -18,7 +18,7 @@ from lanro.agent.policy import PolicySnapshot
 from lanro.datasets.episode import EpisodeRecord
 from lanro.env import LanroEnv
 from lanro.runtime.rollout import rollout
-from lanro.runtime.worker_loop import serve
+from lanro.runtime.worker_loop import serve, start_workers, stop_workers
 
 RESULT_TIMEOUT_S = 600.0
 
@@ -70,8 +70,7 @@ class RolloutWorkers:
             )
             for i in range(count)
         ]
-        for process in self._processes:
-            process.start()
+        start_workers(self._processes)
 
     def run(
         self, snapshot: PolicySnapshot, jobs: list[tuple[int, int]], deterministic: bool = False
@@ -97,19 +96,16 @@ class RolloutWorkers:
             collected.update(payload)
         return [collected[index] for index, _ in jobs]
 
-    def close(self) -> None:
-        """Stop the workers."""
+    def close(self, interrupted: bool = False) -> None:
+        """Stop the workers: when they are done with their episodes, or at once when ``interrupted``."""
         for task_queue in self._tasks:
             task_queue.put(None)
-        for process in self._processes:
-            process.join(timeout=10)
-            if process.is_alive():
-                process.terminate()
+        stop_workers(self._processes, interrupted)
         if self._local_env is not None:
             self._local_env.close()
 
     def __enter__(self) -> RolloutWorkers:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        self.close(interrupted=exc_type is not None)
