@@ -70,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--threads", type=positive_int, help="torch threads (default: 1 online, 2 offline)")
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")
+    parser.add_argument(
+        "--eval-episodes", type=positive_int, default=20, help="episodes per evaluation, online and offline"
+    )
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     sac = parser.add_argument_group("LCSAC (docs/training.md)")
     sac.add_argument("--preset", choices=["paper"], help="the paper's hyperparameters (docs/training.md)")
@@ -114,7 +117,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes-per-worker", type=positive_int, default=2, help="episodes per worker per cycle"
     )
     online.add_argument("--updates-per-cycle", type=positive_int, default=30)
-    online.add_argument("--eval-episodes", type=positive_int, default=20)
     online.add_argument("--replay-size", type=positive_int, default=1_000_000)
     online.add_argument(
         "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"

@@ -1,0 +1,104 @@
+"""Which torch thread count to default to: the offline update and HIPSS training, 1 against 2 threads,
+with both cores idle and with one kept busy by another process (what the other work of a machine, or
+the rollout workers of online training, do).
+
+    .venv/bin/python benchmarks/thread_defaults.py [--rounds 8] [--updates 10]
+
+Rounds alternate the thread counts, so each ratio compares runs seconds apart on a noisy machine. For
+each workload and condition it prints the best rate of each count and how much slower the default is
+than the best count (the aim: at most 1.2x in every condition).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import numpy as np
+import torch
+
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.env.core import LanroEnv
+from lanro.env.policies import RandomPolicy
+from lanro.env.robot import ACTION_SIZE
+from lanro.runtime.rollout import rollout
+from lanro.train.replay import EpisodeReplay
+
+COUNTS = (1, 2)
+
+
+def replay_of_random_episodes(episodes: int) -> EpisodeReplay:
+    """A replay buffer of random-policy Default episodes."""
+    env = LanroEnv(mode="default")
+    records = [rollout(env, RandomPolicy(), seed) for seed in range(episodes)]
+    env.close()
+    replay = EpisodeReplay(20_000, records[0].states.shape[1], ACTION_SIZE)
+    for record in records:
+        replay.add(record)
+    return replay
+
+
+def update_rate(agent: LcsacAgent, replay: EpisodeReplay, updates: int, threads: int) -> float:
+    """Offline-style updates per second with ``threads`` torch threads."""
+    torch.set_num_threads(threads)
+    rng = np.random.default_rng(threads)
+    start = time.perf_counter()
+    for _ in range(updates):
+        agent.update(replay.sample(agent.config.batch_size, rng))
+    return updates / (time.perf_counter() - start)
+
+
+def _busy(stop) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(10_000))
+
+
+def measure(agent: LcsacAgent, replay: EpisodeReplay, rounds: int, updates: int, busy: bool) -> dict:
+    """Best updates/s per thread count over ``rounds`` alternating rounds."""
+    stop, process = None, None
+    if busy:
+        context = mp.get_context("spawn")
+        stop = context.Event()
+        process = context.Process(target=_busy, args=(stop,))
+        process.start()
+        time.sleep(0.5)
+    rates: dict[int, list[float]] = {count: [] for count in COUNTS}
+    try:
+        for index in range(rounds):
+            order = COUNTS if index % 2 == 0 else COUNTS[::-1]
+            for count in order:
+                rates[count].append(update_rate(agent, replay, updates, count))
+    finally:
+        if process is not None:
+            stop.set()
+            process.join()
+    return {count: max(values) for count, values in rates.items()}
+
+
+def main() -> None:
+    """Run and print the comparison."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--updates", type=int, default=10)
+    parser.add_argument("--default", type=int, default=1, help="the default thread count to judge")
+    args = parser.parse_args()
+    replay = replay_of_random_episodes(200)
+    sizes = Sizes(observation=replay.state.shape[1], action=ACTION_SIZE, vocabulary=9)
+    agent = LcsacAgent(sizes, SacConfig(batch_size=1024, bc_weight=2.5))
+    agent.normaliser.update(replay.state[: len(replay)])
+    update_rate(agent, replay, 3, 1)  # warm-up
+    print(f"offline update, batch 1024, best of {args.rounds} rounds of {args.updates} updates")
+    for busy in (False, True):
+        best = measure(agent, replay, args.rounds, args.updates, busy)
+        top = max(best.values())
+        shown = ", ".join(f"{count} thread{'s' * (count > 1)} {rate:5.1f}/s" for count, rate in best.items())
+        slower = top / best[args.default]
+        condition = "one core busy" if busy else "both cores idle"
+        print(f"  {condition:<16} {shown}; default {args.default}: {slower:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
