@@ -135,3 +135,16 @@ def test_list_and_info_report_the_same_success_rate_for_a_relabelled_dataset(roo
     assert f"{info['success_rate']:.1%}" in row.split()
     assert info["success_rate"] == LanroDataset(root / "cs-small").rates()["success"]  # copies left out
     shutil.rmtree(root / "cs-heir")
+
+
+def test_validate_prints_no_third_party_warning(root, hf_offline):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(sys.executable).parent / "lanro-data"
+    done = subprocess.run(
+        [str(script), "--root", str(root), "validate", "cs-more"], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0 and "LeRobotDataset loads it" in done.stdout
+    assert done.stderr == ""  # no banner, no torchcodec warning

@@ -51,4 +51,6 @@ def load_lerobot(path: str | Path, repo_id: str | None = None) -> Any:
     if module is None:
         raise ImportError("lerobot is not installed: pip install --no-deps lerobot==0.4.4 (see README)")
     path = Path(path)
-    return module.LeRobotDataset(repo_id or f"local/{path.name}", root=path)
+    # our datasets hold no videos: naming the decoder skips lerobot's search for torchcodec, and its
+    # warning that a user cannot act on
+    return module.LeRobotDataset(repo_id or f"local/{path.name}", root=path, video_backend="pyav")
