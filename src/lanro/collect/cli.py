@@ -21,6 +21,7 @@ from lanro.commands import (
     seed_value,
 )
 from lanro.datasets.errors import DatasetError
+from lanro.datasets.paths import data_root, dataset_output
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
@@ -110,7 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="with --backend ray: the cluster (auto, ray://host:port; default: a private local instance)",
     )
-    parser.add_argument("--out", required=True, help="dataset directory to create")
+    parser.add_argument(
+        "--out",
+        help="dataset to create: a name (under the data root) or a path "
+        "(default: a name from the arguments, e.g. colorshape-expert-100ep-seed0)",
+    )
+    parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     parser.add_argument(
         "--camera",
         nargs="?",
@@ -172,8 +178,14 @@ def what_is_kept(out: str) -> str:
     return f"nothing was written to {out}: rerun the command"
 
 
+def output_name(args: argparse.Namespace) -> str:
+    """The dataset's name when ``--out`` is not given: its mode, policy, size and seed."""
+    return f"{args.mode}-{args.policy}-{args.episodes}ep-seed{args.seed}"
+
+
 def _main(args: argparse.Namespace, given: set[str]) -> int:
     check_options(args, given)
+    args.out = str(dataset_output(args.out or output_name(args), data_root(args.root)))
     check_own_place(Path(args.out))
     if args.checkpoint:
         check_separate(Path(args.out), [Path(args.checkpoint)])

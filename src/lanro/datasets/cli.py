@@ -12,7 +12,7 @@ from lanro.atomic import check_own_place, check_separate
 from lanro.commands import LanroArgumentParser, run_command
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.paths import DEFAULT_ROOT, ROOT_VARIABLE, data_root, resolve
+from lanro.datasets.paths import DEFAULT_ROOT, ROOT_VARIABLE, data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
 
 PROG = "lanro-data"
@@ -188,6 +188,7 @@ def cmd_merge(args: argparse.Namespace) -> int:
 
     root = data_root(args.root)
     datasets = [LanroDataset(resolve(name, root)) for name in args.datasets]
+    args.out = str(dataset_output(args.out, root))
     check_separate(Path(args.out), [d.path for d in datasets])
     check_own_place(Path(args.out))
     out = merge(datasets, args.out, overwrite=args.overwrite)
@@ -228,7 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(run=cmd_export)
     merge = add("merge", "merge datasets collected separately")
     merge.add_argument("datasets", nargs="+")
-    merge.add_argument("--out", required=True)
+    merge.add_argument(
+        "--out", required=True, help="dataset to create: a name (under the data root) or a path"
+    )
     merge.add_argument("--overwrite", action="store_true")
     merge.set_defaults(run=cmd_merge)
     return parser

@@ -27,3 +27,12 @@ def resolve(name_or_path: str, root: Path) -> Path:
     raise DatasetError(
         f"no dataset {name_or_path!r}: not a directory, and not a name under the data root {root}"
     )
+
+
+def dataset_output(value: str, root: Path) -> Path:
+    """Where a new dataset goes: a bare name (no directory in it) under the data root, as every command
+    finds it there; a path as given."""
+    separators = {os.sep, os.altsep} - {None}
+    if value and value not in (".", "..") and not any(sep in value for sep in separators):
+        return root / value
+    return Path(value)

@@ -22,7 +22,7 @@ from lanro.commands import (
     seed_value,
 )
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.paths import data_root, resolve
+from lanro.datasets.paths import data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
@@ -61,7 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--in", dest="source", required=True, help="input dataset (path or name under --root)"
     )
-    parser.add_argument("--out", required=True, help="output dataset directory to create")
+    parser.add_argument(
+        "--out", required=True, help="dataset to create: a name (under the data root) or a path"
+    )
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
     parser.add_argument(
         "--overwrite", action="store_true", help="replace an existing --out (and --save-model)"
@@ -224,7 +226,8 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         reward_other=args.reward_other,
         seed=args.seed,
     )
-    out = Path(args.out)
+    out = dataset_output(args.out, data_root(args.root))
+    args.out = str(out)
     source = LanroDataset(resolve(args.source, data_root(args.root)))
     if out.resolve() == source.path.resolve():
         raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")

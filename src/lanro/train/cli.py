@@ -29,7 +29,7 @@ from lanro.commands import (
     seed_value,
 )
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.paths import data_root, resolve
+from lanro.datasets.paths import data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.env.modes import Mode
@@ -126,7 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     online.add_argument("--hipss-gate", type=probability, default=0.7)
     online.add_argument("--prefill", action="append", default=[], help="dataset to start the replay with")
-    online.add_argument("--record", help="also save the run's training episodes as a dataset here")
+    online.add_argument(
+        "--record",
+        help="also save the run's training episodes as a dataset: a name (under the data root) or a path",
+    )
     offline = parser.add_argument_group("offline")
     offline.add_argument("--dataset", action="append", default=[], help="dataset to learn from (repeatable)")
     offline.add_argument("--steps", type=positive_int, default=20_000, help="gradient updates")
@@ -320,7 +323,7 @@ def new_config(
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),
-        record=args.record,
+        record=str(dataset_output(args.record, root)) if args.record else None,
         seed=args.seed,
         threads=args.threads or 1,
         backend=args.backend or "local",
