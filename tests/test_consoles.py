@@ -51,10 +51,11 @@ def test_help_shows_every_default_and_choice(parser):
     for action in parser._actions:
         if not action.option_strings or action.help == argparse.SUPPRESS:
             continue
-        option = action.option_strings[-1]
+        option = action.option_strings[0]
         block = re.search(rf"^  (?:-\w, )?{re.escape(option)}\b.*?(?=^  -|\Z)", text, re.S | re.M)
         assert block, f"{parser.prog}: {option} is not in --help"
-        if not (action.default is None or action.default is False or action.default == argparse.SUPPRESS):
+        unset = action.default is None or action.default is False or action.default in ([], ())
+        if not (unset or action.default == argparse.SUPPRESS):
             assert "default" in block.group(0), f"{parser.prog} {option}: its default is not shown"
         if action.choices and not isinstance(action, argparse._SubParsersAction):
             assert all(str(choice) in block.group(0) for choice in action.choices), f"{parser.prog} {option}"

@@ -32,7 +32,7 @@ class UserError(Exception):
 
 
 def _worth_showing(default: object) -> bool:
-    return not (default is None or default is False or default == argparse.SUPPRESS)
+    return not (default is None or default is False or default == argparse.SUPPRESS or default in ([], ()))
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):

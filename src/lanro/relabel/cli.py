@@ -82,10 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--reward-achieved",
         type=finite_float,
         default=REWARD_ACHIEVED,
-        help="reward at the achieving step (0)",
+        help="reward at the achieving step",
     )
     group.add_argument(
-        "--reward-other", type=finite_float, default=REWARD_OTHER, help="reward at other steps (-0.9)"
+        "--reward-other", type=finite_float, default=REWARD_OTHER, help="reward at other steps"
     )
     group.add_argument(
         "--seed", type=seed_value, default=0, help="seed for step choice, gating and HIPSS training"
@@ -102,9 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     hipss.add_argument(
         "--save-model", help="where to save the trained model (default runs/hipss-<input name>)"
     )
-    hipss.add_argument(
-        "--epochs", type=positive_int, default=defaults.epochs, help=f"maximum epochs ({defaults.epochs})"
-    )
+    hipss.add_argument("--epochs", type=positive_int, default=defaults.epochs, help="maximum epochs")
     hipss.add_argument(
         "--patience",
         type=positive_int,
@@ -113,18 +111,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     hipss.add_argument(
         "--learning-rate",
+        "--lr",
         type=positive_float,
         default=defaults.learning_rate,
-        help=f"Adam learning rate ({defaults.learning_rate:g})",
+        help="Adam learning rate",
     )
     hipss.add_argument(
         "--threads", type=positive_int, default=defaults.threads, help="torch threads (default 1)"
     )
     hipss.add_argument(
         "--gate",
+        "--hipss-gate",
         type=probability,
         default=DEFAULT_GATE,
-        help="held-out free-running meaning accuracy the model needs before it relabels (0.7)",
+        help="held-out free-running meaning accuracy the model needs before it relabels",
     )
     hipss.add_argument("--force", action="store_true", help="relabel even when the model misses the gate")
     return parser

@@ -81,7 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--gamma", type=float_in(0.0, 1.0, high_open=True), default=0.98, help="discount in [0, 1)"
     )
     sac.add_argument(
-        "--lr", type=positive_float, default=1e-3, help="actor, critic and temperature learning rate"
+        "--lr",
+        "--learning-rate",
+        type=positive_float,
+        default=1e-3,
+        help="actor, critic and temperature learning rate",
     )
     sac.add_argument("--alpha", type=positive_float, help="fixed temperature (default: auto-tuned)")
     sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper (default: two)")
