@@ -13,6 +13,7 @@ import argparse
 import copy
 import errno
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 
@@ -60,6 +61,7 @@ class LanroArgumentParser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # noqa: D102 - argparse's hook
+        message = re.sub(r"argument (--[\w-]+)(?:/--[\w-]+)+:", r"argument \1:", message)  # one name
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
