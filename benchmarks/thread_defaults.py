@@ -19,24 +19,11 @@ import numpy as np
 import torch
 
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
-from lanro.env.core import LanroEnv
-from lanro.env.policies import RandomPolicy
 from lanro.env.robot import ACTION_SIZE
-from lanro.runtime.rollout import rollout
 from lanro.train.replay import EpisodeReplay
+from workloads import replay_of_random_episodes
 
 COUNTS = (1, 2)
-
-
-def replay_of_random_episodes(episodes: int) -> EpisodeReplay:
-    """A replay buffer of random-policy Default episodes."""
-    env = LanroEnv(mode="default")
-    records = [rollout(env, RandomPolicy(), seed) for seed in range(episodes)]
-    env.close()
-    replay = EpisodeReplay(20_000, records[0].states.shape[1], ACTION_SIZE)
-    for record in records:
-        replay.add(record)
-    return replay
 
 
 def update_rate(agent: LcsacAgent, replay: EpisodeReplay, updates: int, threads: int) -> float:

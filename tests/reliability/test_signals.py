@@ -33,8 +33,9 @@ def default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def start(module: str, argv: list) -> subprocess.Popen:
-    """The command running in its own process."""
+def start(module: str, argv: list, own_group: bool = False) -> subprocess.Popen:
+    """The command running in its own process (``own_group``: in its own process group, as a
+    terminal's foreground job)."""
     return subprocess.Popen(
         [sys.executable, "-m", module, *map(str, argv)],
         env=ENV,
@@ -42,6 +43,7 @@ def start(module: str, argv: list) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=default_sigint,
+        start_new_session=own_group,
     )
 
 
@@ -207,15 +209,7 @@ def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path)
         argv = ["--online", "--mode", "default", "--workers", "2", "--epochs", "5", "--cycles", "4"]
         argv += ["--episodes-per-worker", "1", "--updates-per-cycle", "2", "--batch-size", "32", "--out", out]
         module, started = "lanro.train.cli", lambda: (out / "metrics.jsonl").is_file()
-    process = subprocess.Popen(
-        [sys.executable, "-m", module, *map(str, argv)],
-        env=ENV,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=default_sigint,
-        start_new_session=True,  # its own process group, as a terminal's foreground job
-    )
+    process = start(module, argv, own_group=True)
     try:
         wait_for(started)
         os.killpg(process.pid, signal.SIGINT)
