@@ -68,7 +68,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="run directory to create (default runs/<mode>-<hindsight>-<seed>)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     parser.add_argument("--seed", type=seed_value, default=0)
-    parser.add_argument("--threads", type=positive_int, help="torch threads (default: 1 online, 2 offline)")
+    parser.add_argument(
+        "--threads",
+        type=positive_int,
+        help="torch threads (default 1: a second one is up to 1.5x faster on an idle machine and 6x "
+        "slower beside other work; docs/benchmarks.md)",
+    )
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")
     parser.add_argument(
         "--eval-episodes", type=positive_int, default=20, help="episodes per evaluation, online and offline"
@@ -301,7 +306,7 @@ def new_config(
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
             seed=args.seed,
-            threads=args.threads or 2,
+            threads=args.threads or 1,
             relabel_ratio=args.relabel_ratio,
             sac=sac_config(args, offline=True),
         )

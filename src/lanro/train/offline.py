@@ -30,7 +30,7 @@ class OfflineConfig:
     eval_every: int = 2_000
     eval_episodes: int = 20
     seed: int = 0
-    threads: int = 2  # no env workers run beside the offline learner
+    threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
     relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
     sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=2.5))
 
