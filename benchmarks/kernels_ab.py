@@ -22,7 +22,7 @@ import torch
 from lanro.agent.lcsac import Kernels, LcsacAgent, SacConfig, Sizes
 from lanro.env.robot import ACTION_SIZE
 from lanro.train.replay import EpisodeReplay
-from workloads import replay_of_random_episodes
+from workloads import median_interval, replay_of_random_episodes
 
 VARIANTS = {"hand-written": Kernels(), "plain autograd": Kernels.plain()}
 PASSES = {"grouped GRU": "plain autograd"}
@@ -35,13 +35,6 @@ def seconds(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int, 
     for _ in range(updates):
         agent.update(replay.sample(batch, rng))
     return time.perf_counter() - start
-
-
-def median_interval(values: np.ndarray, resamples: int = 10_000) -> tuple[float, float, float]:
-    """Median and its 95 % percentile-bootstrap interval (fixed generator)."""
-    rng = np.random.default_rng(0)
-    medians = np.median(rng.choice(values, size=(resamples, len(values))), axis=1)
-    return float(np.median(values)), float(np.quantile(medians, 0.025)), float(np.quantile(medians, 0.975))
 
 
 def main() -> None:
@@ -74,7 +67,8 @@ def main() -> None:
         print(f"  {name:<20} best {args.updates / min(times[name]):6.1f} updates/s")
     print("  plain / hand-written time per round (median, 95 % bootstrap interval); above 1: the pass pays")
     for label, variant in PASSES.items():
-        median, low, high = median_interval(np.array(times[variant]) / hand)
+        ratios = np.array(times[variant]) / hand
+        median, (low, high) = float(np.median(ratios)), median_interval(ratios)
         print(f"    {label:<16} {median:5.3f} ({low:5.3f}-{high:5.3f})")
 
 

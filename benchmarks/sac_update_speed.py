@@ -21,7 +21,6 @@ busy (what env workers do during online training).
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import time
 
 import numpy as np
@@ -35,6 +34,7 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.env.core import LanroEnv
 from lanro.env.policies import RandomPolicy
 from lanro.train.replay import EpisodeReplay
+from workloads import busy_core, median_interval
 
 
 def rollouts(episodes: int) -> list[EpisodeRecord]:
@@ -193,30 +193,10 @@ def sb3(model, updates: int, batch: int) -> float:
     return updates / (time.perf_counter() - start)
 
 
-def median_interval(values: np.ndarray, resamples: int = 10_000) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the median of ``values`` (fixed generator)."""
-    rng = np.random.default_rng(0)
-    medians = np.median(rng.choice(values, size=(resamples, len(values))), axis=1)
-    return float(np.quantile(medians, 0.025)), float(np.quantile(medians, 0.975))
-
-
-def _busy(stop) -> None:
-    while not stop.is_set():
-        sum(i * i for i in range(10_000))
-
-
 def with_busy_core(function, *args) -> float:
     """Run ``function`` while another process spins on one core."""
-    context = mp.get_context("spawn")
-    stop = context.Event()
-    process = context.Process(target=_busy, args=(stop,))
-    process.start()
-    time.sleep(0.5)
-    try:
+    with busy_core():
         return function(*args)
-    finally:
-        stop.set()
-        process.join()
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ than the best count (the aim: at most 1.2x in every condition).
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
+import contextlib
 import time
 
 import numpy as np
@@ -21,7 +21,7 @@ import torch
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.env.robot import ACTION_SIZE
 from lanro.train.replay import EpisodeReplay
-from workloads import replay_of_random_episodes
+from workloads import busy_core, replay_of_random_episodes
 
 COUNTS = (1, 2)
 
@@ -36,30 +36,14 @@ def update_rate(agent: LcsacAgent, replay: EpisodeReplay, updates: int, threads:
     return updates / (time.perf_counter() - start)
 
 
-def _busy(stop) -> None:
-    while not stop.is_set():
-        sum(i * i for i in range(10_000))
-
-
 def measure(agent: LcsacAgent, replay: EpisodeReplay, rounds: int, updates: int, busy: bool) -> dict:
     """Best updates/s per thread count over ``rounds`` alternating rounds."""
-    stop, process = None, None
-    if busy:
-        context = mp.get_context("spawn")
-        stop = context.Event()
-        process = context.Process(target=_busy, args=(stop,))
-        process.start()
-        time.sleep(0.5)
     rates: dict[int, list[float]] = {count: [] for count in COUNTS}
-    try:
+    with busy_core() if busy else contextlib.nullcontext():
         for index in range(rounds):
             order = COUNTS if index % 2 == 0 else COUNTS[::-1]
             for count in order:
                 rates[count].append(update_rate(agent, replay, updates, count))
-    finally:
-        if process is not None:
-            stop.set()
-            process.join()
     return {count: max(values) for count, values in rates.items()}
 
 

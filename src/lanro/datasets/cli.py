@@ -88,7 +88,7 @@ def summary(dataset: LanroDataset) -> dict:
         "fingerprint": dataset.fingerprint,
         "env_id": dataset.environment.env_id,
         "mode": dataset.environment.mode,
-        "source": dataset.content.get("source"),
+        "source": dataset.source,
         "parents": dataset.parents,
         "episodes": dataset.num_episodes,
         "frames": dataset.num_frames,

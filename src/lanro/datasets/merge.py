@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.provenance import check_compatible, dataset_metadata, environment_of, parent
+from lanro.datasets.provenance import check_compatible, dataset_metadata, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 
@@ -34,7 +34,7 @@ def merge(datasets: list[LanroDataset], out: str | Path, overwrite: bool = False
     """Write the episodes of every dataset, in the given order, as a new dataset at ``out``."""
     check_mergeable(datasets)
     first = datasets[0]
-    environments = [environment_of(d) for d in datasets]
+    environments = [d.environment for d in datasets]
     source: dict = {"kind": "merge"}
     settings = [(e.env_id, e.env_kwargs) for e in environments]
     if any(setting != settings[0] for setting in settings):

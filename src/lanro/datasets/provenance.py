@@ -86,12 +86,15 @@ class Environment:
 
 
 class HasProvenance(Protocol):
-    """A dataset as this module needs it."""
+    """A dataset as this module needs it (``LanroDataset``)."""
 
     path: object
     name: str
     fingerprint: str
-    content: dict
+
+    @property
+    def environment(self) -> Environment:
+        """The environment its episodes were recorded in."""
 
 
 def parent(dataset: HasProvenance, how: str) -> dict:
@@ -129,21 +132,6 @@ def recorded_mode(directory: Path) -> str | None:
     return mode if isinstance(mode, str) else None
 
 
-def environment_of(dataset: HasProvenance) -> Environment:
-    """The environment a dataset was recorded in."""
-    return Environment.of_content(dataset.content)
-
-
-def source_of(dataset: HasProvenance) -> dict:
-    """How the dataset was made (``{"kind": "collect" | "relabel" | "merge" | "train-online", ...}``)."""
-    return dict(dataset.content.get("source") or {})
-
-
-def parents_of(dataset: HasProvenance) -> list[dict]:
-    """The datasets it was derived from (name, fingerprint, how), in order."""
-    return list(dataset.content.get("parents") or [])
-
-
 def difference(ours: dict, theirs: dict) -> str | None:
     """The first compatibility key on which two environments' :meth:`Environment.compatibility`
     differ, or ``None``."""
@@ -156,9 +144,9 @@ def check_compatible(datasets: Sequence[HasProvenance], doing: str) -> None:
     if not datasets:
         raise DatasetError(f"cannot {doing} no datasets: give at least one")
     first = datasets[0]
-    ours = environment_of(first).compatibility()
+    ours = first.environment.compatibility()
     for other in datasets[1:]:
-        theirs = environment_of(other).compatibility()
+        theirs = other.environment.compatibility()
         key = difference(ours, theirs)
         if key is not None:
             raise DatasetError(
@@ -170,7 +158,7 @@ def check_compatible(datasets: Sequence[HasProvenance], doing: str) -> None:
 def check_matches(dataset: HasProvenance, expected: Environment, option: str, target: str) -> None:
     """Raise DatasetError unless ``dataset`` can be combined with ``target`` (e.g. "the run"), whose
     environment is ``expected``; the message names the differing key."""
-    ours, theirs = environment_of(dataset).compatibility(), expected.compatibility()
+    ours, theirs = dataset.environment.compatibility(), expected.compatibility()
     key = difference(ours, theirs)
     if key is not None:
         raise DatasetError(

@@ -20,7 +20,7 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
 from lanro.datasets.metadata import check_info, check_lanro_meta, check_stats
-from lanro.datasets.provenance import Environment, environment_of, parents_of, source_of
+from lanro.datasets.provenance import Environment
 from lanro.datasets.writer import facts_bytes
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
@@ -261,17 +261,17 @@ class LanroDataset:
     @property
     def environment(self) -> Environment:
         """The environment the episodes were recorded in (``meta/lanro.json``)."""
-        return environment_of(self)
+        return Environment.of_content(self.content)
 
     @property
     def source(self) -> dict:
         """How the dataset was made: collected, relabelled, merged or recorded by online training."""
-        return source_of(self)
+        return dict(self.content.get("source") or {})
 
     @property
     def parents(self) -> list[dict]:
         """The datasets it was derived from (name, fingerprint, how)."""
-        return parents_of(self)
+        return list(self.content.get("parents") or [])
 
     @property
     def vocabulary(self) -> list[str]:

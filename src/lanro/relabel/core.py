@@ -118,8 +118,10 @@ def select_steps(
 def relabel_rewards(
     steps: np.ndarray, signal_step: int, achieved: float = REWARD_ACHIEVED, other: float = REWARD_OTHER
 ) -> np.ndarray:
-    """float32 rewards of relabelled transitions: ``achieved`` at the signal step, ``other`` elsewhere."""
-    return np.where(np.asarray(steps) == signal_step, achieved, other).astype(np.float32)
+    """float32 rewards of relabelled transitions: ``achieved`` at the signal step, ``other`` elsewhere
+    (the rewards of :func:`relabel_outcome`)."""
+    config = RelabelConfig(reward_achieved=achieved, reward_other=other)
+    return relabel_outcome(steps, signal_step, config, terminate_on_success=False).rewards
 
 
 def _check(signal_step: int, length: int, k: int) -> None:
@@ -166,7 +168,7 @@ def relabel_outcome(
     at ``signal_steps`` (one per transition, or one for all)."""
     achieved = np.asarray(steps) == np.asarray(signal_steps)
     return Outcome(
-        rewards=relabel_rewards(steps, signal_steps, config.reward_achieved, config.reward_other),
+        rewards=np.where(achieved, config.reward_achieved, config.reward_other).astype(np.float32),
         terminated=achieved & bool(terminate_on_success),
         success=achieved,
     )

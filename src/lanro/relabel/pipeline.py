@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from lanro.datasets import schema as s
-from lanro.datasets.provenance import dataset_metadata, environment_of, parent
+from lanro.datasets.provenance import dataset_metadata, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.hipss.checkpoint import HipssCheckpoint
@@ -128,7 +128,7 @@ def relabel_dataset(
     if model is not None and method == HIPSS:
         origin["model"] = {"fingerprint": model.fingerprint, "accuracy": model_accuracy}
     metadata = dataset_metadata(
-        environment_of(source),
+        source.environment,
         origin,
         command,
         [parent(source, f"relabel {method}")],
