@@ -13,7 +13,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "src"
 
 # layer of each part of the package; a part may import its own modules and any lower layer
-FOUNDATION = ("lanro", "atomic", "locking", "file_hashes", "commands", "progress", "stopping", "threads")
+FOUNDATION = (
+    "lanro",
+    "version",
+    "atomic",
+    "locking",
+    "file_hashes",
+    "commands",
+    "progress",
+    "stopping",
+    "threads",
+)
 LAYERS: dict[str, int] = {
     **dict.fromkeys(FOUNDATION, 0),
     "env": 1,
@@ -29,6 +39,8 @@ LAYERS: dict[str, int] = {
     "entry": 6,
 }
 SIDEWAYS = {("train", "relabel")}  # the online trainer relabels with the relabel stage's core
+# the package itself registers the environment ids on import, as gymnasium users expect (docs/environment.md)
+ROOT_HOOKS = {("lanro", "lanro.env.registration")}
 
 
 def module_name(path: Path) -> str:
@@ -71,7 +83,7 @@ def violations(graph: dict[str, set[str]]) -> list[str]:
         here = part_of(module)
         for target in sorted(targets):
             there = part_of(target)
-            if here == there or (here, there) in SIDEWAYS:
+            if here == there or (here, there) in SIDEWAYS or (module, target) in ROOT_HOOKS:
                 continue
             if LAYERS[there] >= LAYERS[here] and not (LAYERS[here] == LAYERS[there] == 0):
                 found.append(f"{module} imports {target} ({here} may not use {there})")

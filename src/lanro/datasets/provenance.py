@@ -16,12 +16,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Protocol
 
-from lanro import __version__
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import LANRO_META_PATH
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
+from lanro.version import __version__
 
 # what the numbers of two datasets' episodes must share to be merged, trained on together, or used to
 # prefill a run: the same observations (mode, objects, hence size) and the same instruction tokens
