@@ -23,6 +23,7 @@ FOUNDATION = (
     "progress",
     "stopping",
     "threads",
+    "devices",
 )
 LAYERS: dict[str, int] = {
     **dict.fromkeys(FOUNDATION, 0),

@@ -39,5 +39,23 @@ class Batch:
             terminated=torch.from_numpy(np.ascontiguousarray(terminated, dtype=np.float32)),
         )
 
+    def to(self, device: torch.device) -> Batch:
+        """The same batch on ``device`` (itself when it is there already)."""
+        if self.state.device == device:
+            return self
+        return Batch(
+            *(
+                tensor.to(device, non_blocking=True)
+                for tensor in (
+                    self.state,
+                    self.instruction,
+                    self.action,
+                    self.reward,
+                    self.next_state,
+                    self.terminated,
+                )
+            )
+        )
+
     def __len__(self) -> int:
         return self.state.shape[0]

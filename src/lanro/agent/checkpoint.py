@@ -39,7 +39,7 @@ def _tensors(agent: LcsacAgent) -> dict[str, torch.Tensor]:
         for index, state in getattr(agent, name).state_dict()["state"].items():
             for key, value in state.items():
                 tensors[f"{name}.{index}.{key}"] = torch.as_tensor(value)
-    return {k: v.detach().contiguous().clone() for k, v in tensors.items()}
+    return {k: v.detach().to("cpu", copy=True).contiguous() for k, v in tensors.items()}
 
 
 def _fingerprint(tensors: dict[str, torch.Tensor]) -> str:
@@ -77,8 +77,9 @@ def save_agent(agent: LcsacAgent, path: str | Path, meta: dict) -> str:
     return fingerprint
 
 
-def load_agent(path: str | Path) -> tuple[LcsacAgent, dict]:
-    """The agent and metadata saved at ``path`` (training state included, ready to resume)."""
+def load_agent(path: str | Path, device: torch.device | str = "cpu") -> tuple[LcsacAgent, dict]:
+    """The agent and metadata saved at ``path`` (training state included, ready to resume), on
+    ``device`` (a checkpoint is stored from the CPU and loads on any device)."""
     path = Path(path)
     if not (path / CONFIG_FILE).is_file() or not (path / WEIGHTS_FILE).is_file():
         raise AgentCheckpointError(
@@ -91,7 +92,7 @@ def load_agent(path: str | Path) -> tuple[LcsacAgent, dict]:
         if problem:
             raise AgentCheckpointError(problem)
         tensors = load_file(str(path / WEIGHTS_FILE))
-        agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]))
+        agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]), device=device)
         agent.actor.load_state_dict(_part(tensors, "actor."))
         agent.critics.load_state_dict(_part(tensors, "critics."))
         agent.targets.load_state_dict(_part(tensors, "targets."))

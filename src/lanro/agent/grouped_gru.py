@@ -63,7 +63,7 @@ class _GroupedGru(torch.autograd.Function):
         ctx.save_for_backward(table, w_ih, w_hh, tokens, last)
         if last is None:
             return hidden
-        return torch.stack(outputs, 2)[:, torch.arange(rows), last]
+        return torch.stack(outputs, 2)[:, torch.arange(rows, device=last.device), last]
 
     @staticmethod
     def backward(ctx, grad_output: torch.Tensor):
@@ -75,7 +75,12 @@ class _GroupedGru(torch.autograd.Function):
             grad_hidden, at_step = grad_output, None
         else:  # each row's output is its hidden state after its last word
             grad_hidden = torch.zeros_like(grad_output)
-            at_step = (last == torch.arange(length).unsqueeze(1)).to(grad_output.dtype).unsqueeze(2).unbind(0)
+            at_step = (
+                (last == torch.arange(length, device=last.device).unsqueeze(1))
+                .to(grad_output.dtype)
+                .unsqueeze(2)
+                .unbind(0)
+            )
         grad_recurrent, grad_inputs = [], []
         for step in reversed(range(length)):
             previous, gates, reset, update, candidate, recurrent_candidate, difference = steps[step]

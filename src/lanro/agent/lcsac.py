@@ -80,9 +80,17 @@ class LcsacAgent:
     """Actor, critic(s), target critic(s), temperature and observation normaliser."""
 
     def __init__(
-        self, sizes: Sizes, config: SacConfig, seed: int = 0, kernels: Kernels | None = None
+        self,
+        sizes: Sizes,
+        config: SacConfig,
+        seed: int = 0,
+        kernels: Kernels | None = None,
+        device: torch.device | str = "cpu",
     ) -> None:
+        """Networks initialised from ``seed`` on the CPU (the same weights on every device), then moved
+        to ``device``; the sampling generator stays on the CPU (lanro.devices)."""
         self.sizes, self.config = sizes, config
+        self.device = torch.device(device)
         self.kernels = kernels or Kernels()
         self._encode = encode_together if self.kernels.grouped_gru else encode_each
         with torch.random.fork_rng(devices=[]):
@@ -90,18 +98,22 @@ class LcsacAgent:
             self.actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
             count = 2 if config.twin_critics else 1
             self.critics = Critics(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count)
+        self.actor.to(self.device)
+        self.critics.to(self.device)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
         # loading a checkpoint copies into these same tensors, so the lists stay valid
         self._target_parameters = list(self.targets.parameters())
         self._online_parameters = list(self.critics.parameters())
         self.log_alpha = torch.tensor(
-            [float(torch.log(torch.tensor(config.alpha or config.initial_alpha)))], requires_grad=True
+            [float(torch.log(torch.tensor(config.alpha or config.initial_alpha)))],
+            requires_grad=True,
+            device=self.device,
         )
         self.target_entropy = -float(sizes.action)
         self.actor_optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimiser = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
         self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, fused=True)
-        self.normaliser = ObservationNormaliser(sizes.observation)
+        self.normaliser = ObservationNormaliser(sizes.observation, self.device)
         self.generator = torch.Generator().manual_seed(seed + 1)
         self.updates = 0
         self.q_min = -1.0 / (1.0 - config.gamma)
@@ -118,6 +130,7 @@ class LcsacAgent:
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step of critic, actor and temperature; returns losses and statistics."""
         config = self.config
+        batch = batch.to(self.device)
         state = self.normaliser.normalise(batch.state)
         next_state = self.normaliser.normalise(batch.next_state)
         alpha = self.alpha
@@ -155,11 +168,11 @@ class LcsacAgent:
         )
         critic_loss = F.mse_loss(q_data, target.expand_as(q_data), reduction="none").mean(dim=1).sum()
         actor_loss = (alpha * log_prob - q_pi).mean()
-        bc_loss = torch.zeros(())
+        bc_loss = torch.zeros((), device=self.device)
         if config.bc_weight > 0:
             bc_loss = F.mse_loss(torch.tanh(mean), batch.action)
             actor_loss = actor_loss + config.bc_weight * bc_loss
-        alpha_loss = torch.zeros(())
+        alpha_loss = torch.zeros((), device=self.device)
         optimisers = [self.critic_optimiser, self.actor_optimiser]
         if config.alpha is None:
             alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()

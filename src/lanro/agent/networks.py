@@ -26,11 +26,11 @@ class Instructions:
     def __init__(self, tokens: torch.Tensor) -> None:
         tokens = tokens.to(torch.int64)
         base = int(tokens.max()) + 1 if tokens.numel() else 1
-        powers = base ** torch.arange(tokens.shape[1], dtype=torch.int64)
+        powers = base ** torch.arange(tokens.shape[1], dtype=torch.int64, device=tokens.device)
         codes = tokens @ powers  # exact: one integer per distinct row (vocabularies are small)
         unique_codes, self.inverse = torch.unique(codes, return_inverse=True)
-        first = torch.full((len(unique_codes),), len(codes), dtype=torch.int64)
-        first.scatter_reduce_(0, self.inverse, torch.arange(len(codes)), reduce="amin")
+        first = torch.full((len(unique_codes),), len(codes), dtype=torch.int64, device=tokens.device)
+        first.scatter_reduce_(0, self.inverse, torch.arange(len(codes), device=tokens.device), reduce="amin")
         self.unique = tokens[first]
 
 
@@ -129,7 +129,7 @@ def encode_together(encoders: list[LanguageEncoder], instructions: Instructions)
         raise ValueError("encode_together needs encoders of one kind and vocabulary")
     tokens = instructions.unique
     if first.one_hot:  # a one-hot word selects its column of the input weights
-        table = torch.eye(first.vocabulary_size).expand(len(encoders), -1, -1)
+        table = torch.eye(first.vocabulary_size, device=tokens.device).expand(len(encoders), -1, -1)
     else:
         table = torch.stack([e.embedding.weight for e in encoders])
     grus = [e.gru for e in encoders]

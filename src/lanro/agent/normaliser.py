@@ -12,13 +12,14 @@ RAW_CLIP, STD_FLOOR, NORMALISED_CLIP = 200.0, 0.01, 20.0
 class ObservationNormaliser:
     """Accumulates sums in float64; :meth:`normalise` works on torch tensors with the current statistics."""
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, device: torch.device | str = "cpu") -> None:
         self.size = size
+        self.device = torch.device(device)
         self.count = 0
         self.total = np.zeros(size, dtype=np.float64)
         self.total_square = np.zeros(size, dtype=np.float64)
-        self.mean = torch.zeros(size)
-        self.std = torch.ones(size)
+        self.mean = torch.zeros(size, device=self.device)
+        self.std = torch.ones(size, device=self.device)
 
     def update(self, observations: np.ndarray) -> None:
         """Add (N, D) raw observations to the statistics."""
@@ -30,8 +31,10 @@ class ObservationNormaliser:
         self.total_square += np.square(clipped).sum(axis=0)
         mean = self.total / max(self.count, 1)
         variance = np.maximum(self.total_square / max(self.count, 1) - mean**2, 0.0)
-        self.mean = torch.as_tensor(mean, dtype=torch.float32)
-        self.std = torch.as_tensor(np.maximum(np.sqrt(variance), STD_FLOOR), dtype=torch.float32)
+        self.mean = torch.as_tensor(mean, dtype=torch.float32, device=self.device)
+        self.std = torch.as_tensor(
+            np.maximum(np.sqrt(variance), STD_FLOOR), dtype=torch.float32, device=self.device
+        )
 
     def normalise(self, observations: torch.Tensor) -> torch.Tensor:
         """Clip, standardise and clip again."""
@@ -54,9 +57,11 @@ class ObservationNormaliser:
         count = int(state["count"][0])
         if count:
             self.count = count
-            self.total = state["total"].numpy().astype(np.float64)
-            self.total_square = state["total_square"].numpy().astype(np.float64)
+            self.total = state["total"].cpu().numpy().astype(np.float64)
+            self.total_square = state["total_square"].cpu().numpy().astype(np.float64)
             mean = self.total / count
             variance = np.maximum(self.total_square / count - mean**2, 0.0)
-            self.mean = torch.as_tensor(mean, dtype=torch.float32)
-            self.std = torch.as_tensor(np.maximum(np.sqrt(variance), STD_FLOOR), dtype=torch.float32)
+            self.mean = torch.as_tensor(mean, dtype=torch.float32, device=self.device)
+            self.std = torch.as_tensor(
+                np.maximum(np.sqrt(variance), STD_FLOOR), dtype=torch.float32, device=self.device
+            )

@@ -33,16 +33,19 @@ class AgentPolicy:
 
     @torch.no_grad()
     def act(self, observation: dict) -> np.ndarray:
-        """One action in [-1, 1]^A for one observation dict."""
+        """One action in [-1, 1]^A for one observation dict (computed on the actor's device)."""
+        device = self.normaliser.device
         obs = self.normaliser.normalise(
-            torch.as_tensor(observation["observation"], dtype=torch.float32)[None]
+            torch.as_tensor(observation["observation"], dtype=torch.float32, device=device)[None]
         )
-        tokens = Instructions(torch.as_tensor(observation["instruction"], dtype=torch.int64)[None])
+        tokens = Instructions(
+            torch.as_tensor(observation["instruction"], dtype=torch.int64, device=device)[None]
+        )
         if self.deterministic:
             action = self.actor.deterministic(obs, tokens)
         else:
             action = self.actor.sample(obs, tokens, self.generator)[0]
-        return action[0].numpy()
+        return action[0].cpu().numpy()
 
 
 @dataclass(frozen=True)
@@ -56,8 +59,8 @@ class PolicySnapshot:
     def of(cls, actor: Actor, normaliser: ObservationNormaliser) -> PolicySnapshot:
         """Copy the current weights."""
         return cls(
-            actor={k: v.detach().numpy().copy() for k, v in actor.state_dict().items()},
-            normaliser={k: v.numpy().copy() for k, v in normaliser.state().items()},
+            actor={k: v.detach().cpu().numpy().copy() for k, v in actor.state_dict().items()},
+            normaliser={k: v.cpu().numpy().copy() for k, v in normaliser.state().items()},
         )
 
     def policy(self, sizes: Sizes, one_hot: bool, deterministic: bool) -> AgentPolicy:

@@ -23,8 +23,10 @@ def squashed_sample(
     mean: torch.Tensor, log_std: torch.Tensor, generator: torch.Generator | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """tanh(mean + std * noise) in [-1, 1] and its log-probability (B,), differentiable in ``mean``
-    and ``log_std``."""
-    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+    and ``log_std``. The noise comes from ``generator``'s device (the CPU for the agent's), then moves to
+    ``mean``'s, so a run on a GPU draws the same noise as on the CPU."""
+    where = generator.device if generator is not None else mean.device
+    noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=where).to(mean.device)
     raw = mean + log_std.exp() * noise
     correction = 2.0 * (F.softplus(-2.0 * raw) + raw - LOG_2)  # -log(1 - tanh(u)^2)
     log_prob = (correction - log_std - 0.5 * noise * noise).sum(1) - HALF_LOG_2PI * mean.shape[1]

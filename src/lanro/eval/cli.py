@@ -24,6 +24,7 @@ from lanro.commands import (
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, resolve
 from lanro.datasets.reader import LanroDataset
+from lanro.devices import add_device_argument
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.eval.compare import group, load_curve, markdown_table, plot
@@ -82,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="eval directory to write summary.json into")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
     parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    add_device_argument(parser, "the policy or the HIPSS model (episodes step on the CPU)")
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -165,7 +167,7 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
     if not args.compare:
         refuse_options(given, ("plot",), "without --compare")
     else:
-        refuse_options(given, ("out", "json", "threads"), "to --compare")
+        refuse_options(given, ("out", "json", "threads", "device"), "to --compare")
     if not args.plot and not args.out:
         refuse_options(given, ("overwrite",), "without --plot or --out")
     if args.hipss and not args.dataset:
@@ -210,9 +212,11 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
                 backend=args.backend,
                 address=args.address,
                 workers=args.workers,
+                device=args.device,
             )
         else:
             checkpoint = load_checkpoint(args.hipss)
+            checkpoint.model.to(args.device)
             dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
             report = evaluate_hipss(checkpoint, dataset)
     if args.out:

@@ -11,6 +11,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from lanro.agent.checkpoint import AgentCheckpointError, load_agent
 from lanro.agent.policy import AgentPolicy, MappedPolicy, PolicySnapshot, VocabularyMapping
@@ -48,15 +49,17 @@ def evaluate_policy(
     backend: str = "local",
     address: str | None = None,
     workers: int | None = None,
+    device: torch.device | str = "cpu",
 ) -> dict:
-    """The JSON-ready report of ``episodes`` deterministic episodes.
+    """The JSON-ready report of ``episodes`` deterministic episodes (the policy computes on
+    ``device``; its actions, and so the report, are the same up to floating point).
 
     ``backend`` "ray" rolls the episodes out on ``workers`` Ray actors at ``address`` (default one per
     cluster CPU) instead of in this process; the episodes, and so the report, are the same.
     """
     check_backend(backend)
     path = resolve_checkpoint(checkpoint)
-    agent, meta = load_agent(path)
+    agent, meta = load_agent(path, device)
     env_kwargs = {
         "mode": Mode.parse(mode).value,
         "num_objects": num_objects,

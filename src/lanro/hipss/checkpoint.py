@@ -90,7 +90,7 @@ def save_checkpoint(
         check_replaceable(path, "HIPSS model")
     except ReplaceRefused as error:
         raise CheckpointError(str(error)) from None
-    state = {name: tensor.detach().contiguous() for name, tensor in model.state_dict().items()}
+    state = {name: tensor.detach().cpu().contiguous() for name, tensor in model.state_dict().items()}
     architecture = model.architecture.as_dict()
     vocabulary = list(language.vocabulary)
     meta = {

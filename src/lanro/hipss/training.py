@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from lanro.datasets.reader import LanroDataset
+from lanro.devices import resolve_device
 from lanro.env.language import PAD_TOKEN, Language
 from lanro.env.layout import ObservationLayout
 from lanro.hipss.augment import SymmetryAugmenter
@@ -47,6 +48,7 @@ class HipssTrainConfig:
     seed: int = 0
     threads: int = 1  # a small GRU at batch 32 runs fastest on one thread; more threads spin-wait
     augment: bool = True  # object-order and colour-renaming symmetries (see augment.py)
+    device: str = "cpu"  # where the model trains (lanro.devices); not a result-changing setting
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -76,13 +78,14 @@ def predict(
     batch_size: int = PREDICT_BATCH,
 ) -> np.ndarray:
     """(N, 4) greedy, free-running predictions, restricted to valid instructions of the mode."""
-    allowed = torch.from_numpy(slot_mask(language))
+    device = model.obs_mean.device
+    allowed = torch.from_numpy(slot_mask(language)).to(device)
     model.eval()
     out = np.zeros((len(sequences), model.architecture.instruction_length), dtype=np.int64)
     for start in range(0, len(sequences), batch_size):
         indices = np.arange(start, min(start + batch_size, len(sequences)))
         states, lengths = batcher.batch(sequences, indices)
-        out[indices] = model.greedy(states, lengths, allowed).numpy()
+        out[indices] = model.greedy(states.to(device), lengths, allowed).cpu().numpy()
     return out
 
 
@@ -137,6 +140,8 @@ def train_on_sequences(
         if model is None:
             model = HipssModel(architecture)
             model.set_normaliser(*batcher.observation_statistics(train))
+        device = resolve_device(config.device)
+        model.to(device)
         optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
         best: tuple[float, float] = (-1.0, -1.0)
         best_state, best_metrics, best_epoch = None, {}, 0
@@ -152,8 +157,8 @@ def train_on_sequences(
                 if augmenter is not None:
                     augmented, augmented_targets = augmenter(states.numpy(), train.targets[indices], rng)
                     states, targets = torch.from_numpy(augmented), torch.from_numpy(augmented_targets)
-                logits = model(states, lengths, targets)
-                loss = loss_fn(logits.reshape(-1, logits.shape[-1]), targets.reshape(-1))
+                logits = model(states.to(device), lengths, targets.to(device))
+                loss = loss_fn(logits.reshape(-1, logits.shape[-1]), targets.to(device).reshape(-1))
                 optimiser.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)

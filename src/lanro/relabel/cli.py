@@ -25,6 +25,7 @@ from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
+from lanro.devices import add_device_argument
 from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
 from lanro.hipss.metrics import format_metrics, instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, success_sequences
@@ -127,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="held-out free-running meaning accuracy the model needs before it relabels",
     )
     hipss.add_argument("--force", action="store_true", help="relabel even when the model misses the gate")
+    add_device_argument(hipss, "HIPSS training and prediction")
     return parser
 
 
@@ -138,6 +140,7 @@ def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -
         learning_rate=args.learning_rate,
         seed=args.seed,
         threads=args.threads,
+        device=str(args.device),
     )
     bar = progress_bar(config.epochs, "epoch", "train HIPSS")
 
@@ -193,7 +196,7 @@ def model_accuracy(model: HipssCheckpoint, source: LanroDataset) -> dict:
 
 
 HIPSS_TRAINING = ("save_model", "epochs", "patience", "learning_rate")
-HIPSS_ONLY = ("model", *HIPSS_TRAINING, "threads", "gate", "force")
+HIPSS_ONLY = ("model", *HIPSS_TRAINING, "threads", "gate", "force", "device")
 
 
 def check_options(args: argparse.Namespace, given: set[str]) -> None:
@@ -267,6 +270,7 @@ def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: Relab
     if args.method == HIPSS:
         if args.model:
             model = load_checkpoint(args.model)
+            model.model.to(args.device)
             model.check_fits(source.vocabulary, source.shapes.state, str(source.path))
         else:
             save_to = model_directory(args, source)

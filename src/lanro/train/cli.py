@@ -9,6 +9,8 @@ import shutil
 import time
 from pathlib import Path
 
+import torch
+
 from lanro import locking
 from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.agent.lcsac import SacConfig
@@ -32,6 +34,7 @@ from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
+from lanro.devices import add_device_argument
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.hipss.checkpoint import CheckpointError
@@ -74,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads (default 1: a second one is up to 1.5x faster on an idle machine and 6x "
         "slower beside other work; docs/benchmarks.md)",
     )
+    add_device_argument(parser, "the learner and HIPSS (rollouts run on the CPU)")
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")
     parser.add_argument(
         "--eval-episodes", type=positive_int, default=20, help="episodes per evaluation, online and offline"
@@ -170,6 +174,7 @@ def run_offline(
     config: OfflineConfig,
     resume: bool,
     datasets: list[LanroDataset] | None = None,
+    device: torch.device | None = None,
 ) -> dict:
     """Offline training with a progress bar."""
     start = run.progress()["updates"] if resume and run.has_checkpoint() else 0
@@ -182,7 +187,9 @@ def run_offline(
             bar.set_postfix(eval_success=f"{row['eval_success']:.2f}", refresh=False)
 
     try:
-        return train_offline(config, run, resume=resume, on_update=on_update, datasets=datasets)
+        return train_offline(
+            config, run, resume=resume, on_update=on_update, datasets=datasets, device=device
+        )
     finally:
         bar.close()
 
@@ -192,6 +199,7 @@ def run_online(
     config: OnlineConfig,
     resume: bool,
     prefill: list[LanroDataset] | None = None,
+    device: torch.device | None = None,
 ) -> dict:
     """Online training with a progress bar over environment steps."""
     per_epoch = config.cycles * max(config.workers, 1) * config.episodes_per_worker * 50
@@ -221,7 +229,7 @@ def run_online(
         )
 
     try:
-        return train_online(config, run, resume=resume, on_cycle=on_cycle, prefill=prefill)
+        return train_online(config, run, resume=resume, on_cycle=on_cycle, prefill=prefill, device=device)
     finally:
         bar.close()
 
@@ -243,7 +251,7 @@ ONLINE_ONLY = (
     "prefill",
     "record",
 )
-RESUMABLE = ("resume", "epochs", "backend", "address", "tensorboard", "root")
+RESUMABLE = ("resume", "epochs", "backend", "address", "tensorboard", "root", "device")
 
 
 def check_options(args: argparse.Namespace, given: set[str]) -> None:
@@ -445,11 +453,13 @@ def train(
         print(f"{PROG}: {resume_point(run, config)}")
     if args.tensorboard:
         run.enable_tensorboard()
+    if args.device.type != "cpu":
+        print(f"{PROG}: the learner computes on {args.device}; rollouts run on the CPU")
     try:
         if isinstance(config, OfflineConfig):
-            last = run_offline(run, config, resume, datasets)
+            last = run_offline(run, config, resume, datasets, args.device)
         else:
-            last = run_online(run, config, resume, datasets)
+            last = run_online(run, config, resume, datasets, args.device)
     except RuntimeError as error:  # workers or the Ray cluster lost; the last checkpoint is intact
         if isinstance(error, ClusterError):
             raise

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
@@ -58,9 +59,11 @@ def train_offline(
     resume: bool = False,
     on_update: Callable[[int, dict | None], None] | None = None,
     datasets: list[LanroDataset] | None = None,
+    device: torch.device | None = None,
 ) -> dict:
     """Train (or continue training) and return the last metrics row. ``datasets`` are the opened
-    ``config.datasets`` when the caller has them already (so they are read and verified once)."""
+    ``config.datasets`` when the caller has them already (so they are read and verified once);
+    ``device``: where the agent computes (default the CPU)."""
     source = DatasetSource(datasets or [LanroDataset(path) for path in config.datasets])
     environment = source.environment
     sizes = Sizes(
@@ -70,13 +73,13 @@ def train_offline(
     )
     rng = np.random.default_rng([config.seed, 0x0FF])
     if resume:
-        agent, _ = load_agent(run.agent_path)
+        agent, _ = load_agent(run.agent_path, device or "cpu")
         progress = run.progress()
         rng.bit_generator.state = progress["sampler"]
         started_at = progress["updates"]
         run.truncate_metrics(started_at)
     else:
-        agent = LcsacAgent(sizes, config.sac, seed=config.seed)
+        agent = LcsacAgent(sizes, config.sac, seed=config.seed, device=device or "cpu")
         agent.normaliser.update(source.state)
         started_at = 0
     env = eval_env(environment)

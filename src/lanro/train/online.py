@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
@@ -33,6 +34,7 @@ from lanro.env.modes import Mode
 from lanro.env.registration import paper_env_id
 from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
+from lanro.hipss.training import HipssTrainConfig
 from lanro.relabel.core import RelabelConfig, Strategy
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
@@ -158,17 +160,25 @@ def _prefill(
     return added
 
 
+def _companion(
+    config: OnlineConfig, language: Language, layout: ObservationLayout, device: torch.device | None
+) -> HipssCompanion:
+    training = HipssTrainConfig(epochs=20, patience=20, device=str(device or "cpu"))
+    return HipssCompanion(language, layout, gate=config.hipss_gate, config=training)
+
+
 def _fresh_state(
     config: OnlineConfig,
     sizes: Sizes,
     language: Language,
     layout: ObservationLayout,
     prefill: list[LanroDataset] | None = None,
+    device: torch.device | None = None,
 ) -> OnlineState:
-    agent = LcsacAgent(sizes, config.sac, seed=config.seed)
+    agent = LcsacAgent(sizes, config.sac, seed=config.seed, device=device or "cpu")
     replay = EpisodeReplay(config.replay_size, sizes.observation, sizes.action, sizes.instruction)
     _prefill(replay, agent, config, prefill)
-    companion = HipssCompanion(language, layout, gate=config.hipss_gate) if config.uses_hipss else None
+    companion = _companion(config, language, layout, device) if config.uses_hipss else None
     return OnlineState(agent, replay, np.random.default_rng([config.seed, 0x0A1]), companion)
 
 
@@ -207,19 +217,24 @@ def _save(run: RunDirectory, state: OnlineState, config: OnlineConfig, language:
 
 
 def _load(
-    run: RunDirectory, config: OnlineConfig, language: Language, layout: ObservationLayout
+    run: RunDirectory,
+    config: OnlineConfig,
+    language: Language,
+    layout: ObservationLayout,
+    device: torch.device | None = None,
 ) -> OnlineState:
-    agent, _ = load_agent(run.agent_path)
+    agent, _ = load_agent(run.agent_path, device or "cpu")
     progress = run.progress()
     try:
         rng = np.random.default_rng()
         rng.bit_generator.state = progress["sampler"]
         companion = None
         if config.uses_hipss:
-            companion = HipssCompanion(language, layout, gate=config.hipss_gate)
+            companion = _companion(config, language, layout, device)
             if (run.latest / "hipss").is_dir():
                 checkpoint = load_checkpoint(run.latest / "hipss")
-                companion.model, companion.validation = checkpoint.model, checkpoint.meta["validation"]
+                companion.model = checkpoint.model.to(device or "cpu")
+                companion.validation = checkpoint.meta["validation"]
                 companion.active = checkpoint.meta["active"]
                 companion.trainings = checkpoint.meta["trainings"]
         replay = load_replay(run.latest / "replay")
@@ -264,17 +279,19 @@ def train_online(
     resume: bool = False,
     on_cycle: Callable[[OnlineState, dict | None], None] | None = None,
     prefill: list[LanroDataset] | None = None,
+    device: torch.device | None = None,
 ) -> dict:
     """Train (or continue) for ``config.epochs`` epochs; returns the last metrics row. ``prefill``: the
-    opened ``config.prefill`` datasets when the caller has them already (read and verified once)."""
+    opened ``config.prefill`` datasets when the caller has them already (read and verified once);
+    ``device``: where the learner and HIPSS compute (default the CPU; rollouts always run on the CPU)."""
     mode = Mode.parse(config.mode)
     language = Language(mode)
     layout = ObservationLayout(mode, config.num_objects)
     sizes = Sizes(observation=layout.size, action=ACTION_SIZE, vocabulary=language.size)
     if resume:
-        state = _load(run, config, language, layout)
+        state = _load(run, config, language, layout, device)
     else:
-        state = _fresh_state(config, sizes, language, layout, prefill)
+        state = _fresh_state(config, sizes, language, layout, prefill, device)
     sampling = HindsightSampling(RelabelConfig(config.strategy, config.k), config.relabel_ratio)
     per_cycle = max(config.workers, 1) * config.episodes_per_worker
     last: dict = {}
