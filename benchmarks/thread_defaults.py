@@ -47,6 +47,24 @@ def measure(agent: LcsacAgent, replay: EpisodeReplay, rounds: int, updates: int,
     return {count: max(values) for count, values in rates.items()}
 
 
+def weights_after(replay: EpisodeReplay, sizes: Sizes, updates: int, threads: int) -> dict:
+    """The actor's weights after ``updates`` updates from one seed and one batch order."""
+    torch.set_num_threads(threads)
+    agent = LcsacAgent(sizes, SacConfig(batch_size=1024, bc_weight=2.5), seed=3)
+    agent.normaliser.update(replay.state[: len(replay)])
+    rng = np.random.default_rng(0)
+    for _ in range(updates):
+        agent.update(replay.sample(agent.config.batch_size, rng))
+    return {name: value.clone() for name, value in agent.actor.state_dict().items()}
+
+
+def numerics(replay: EpisodeReplay, sizes: Sizes, updates: int = 60) -> float:
+    """The largest difference between the actor's weights trained with 1 and with 2 threads (0.0: the
+    count does not change the results, so it could follow the machine's load)."""
+    one, two = (weights_after(replay, sizes, updates, threads) for threads in COUNTS)
+    return max(float((one[name] - two[name]).abs().max()) for name in one)
+
+
 def main() -> None:
     """Run and print the comparison."""
     parser = argparse.ArgumentParser(
@@ -69,6 +87,8 @@ def main() -> None:
         slower = top / best[args.default]
         condition = "one core busy" if busy else "both cores idle"
         print(f"  {condition:<16} {shown}; default {args.default}: {slower:.2f}x")
+    difference = numerics(replay, sizes)
+    print(f"actor weights after 60 updates, 1 vs 2 threads: largest difference {difference:.2e}")
 
 
 if __name__ == "__main__":
