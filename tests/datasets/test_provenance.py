@@ -25,6 +25,7 @@ from lanro.relabel.core import RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 CONTENT_KEYS = {"env_id", "env_kwargs", "mode", "num_objects", "vocabulary", "observation_size"}
+CONTENT_KEYS |= {"observation_version"}
 CONTENT_KEYS |= {"source", "parents"}
 CREATED_KEYS = {"tool", "created_at", "command"}
 
@@ -95,7 +96,13 @@ def test_one_compatibility_names_the_differing_key(family):
     three = Environment.build("PandaNLReach2ColorShape-v0", {}, "colorshape", 3)
     with pytest.raises(DatasetError, match="num_objects differs"):
         check_matches(ours, three, "--prefill", "the run")
-    assert COMPATIBILITY_KEYS == ("mode", "num_objects", "vocabulary", "observation_size")
+    assert COMPATIBILITY_KEYS == (
+        "mode",
+        "num_objects",
+        "vocabulary",
+        "observation_size",
+        "observation_version",
+    )
 
 
 def test_the_builder_is_the_only_place_metadata_is_assembled():

@@ -17,6 +17,7 @@ from safetensors.torch import load_file, save
 
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.atomic import write_directory, write_file
+from lanro.env.layout import OBSERVATION_VERSION
 from lanro.file_hashes import record_problem, sealed
 
 WEIGHTS_FILE, CONFIG_FILE = "agent.safetensors", "agent.json"
@@ -64,6 +65,7 @@ def save_agent(agent: LcsacAgent, path: str | Path, meta: dict) -> str:
         "sizes": asdict(agent.sizes),
         "sac": agent.config.as_dict(),
         "updates": agent.updates,
+        "observation_version": OBSERVATION_VERSION,
         "optimiser_groups": {name: getattr(agent, name).state_dict()["param_groups"] for name in OPTIMISERS},
         **meta,
     }
@@ -91,6 +93,13 @@ def load_agent(path: str | Path, device: torch.device | str = "cpu") -> tuple[Lc
         problem = record_problem(meta, path / CONFIG_FILE, FORMAT, VERSION, "policy")
         if problem:
             raise AgentCheckpointError(problem)
+        trained_on = meta.get("observation_version", 1)  # absent: the first release
+        if trained_on != OBSERVATION_VERSION:
+            raise AgentCheckpointError(
+                f"{path} was trained on observation version {trained_on}, this lanro's environment gives "
+                f"version {OBSERVATION_VERSION} (docs/environment.md, observation versions): train the "
+                "policy again"
+            )
         tensors = load_file(str(path / WEIGHTS_FILE))
         agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]), device=device)
         agent.actor.load_state_dict(_part(tensors, "actor."))

@@ -88,6 +88,14 @@ def check_lanro_meta(meta: object, where: Path) -> None:
             f"{size} (mode {mode}, {objects} objects)",
             content["observation_size"],
         )
+    version = content.get("observation_version", 1)
+    _need(
+        isinstance(version, int) and not isinstance(version, bool) and version >= 1,
+        where,
+        "content.observation_version",
+        "a whole number from 1",
+        version,
+    )
     for key in ("env_id",):
         if key in content:
             _need(isinstance(content[key], str), where, f"content.{key}", "a string", content[key])

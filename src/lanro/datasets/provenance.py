@@ -19,13 +19,14 @@ from typing import Protocol
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.schema import LANRO_META_PATH
 from lanro.env.language import Language
-from lanro.env.layout import ObservationLayout
+from lanro.env.layout import OBSERVATION_VERSION, ObservationLayout
 from lanro.env.modes import Mode
 from lanro.version import __version__
 
 # what the numbers of two datasets' episodes must share to be merged, trained on together, or used to
 # prefill a run: the same observations (mode, objects, hence size) and the same instruction tokens
-COMPATIBILITY_KEYS = ("mode", "num_objects", "vocabulary", "observation_size")
+# and the same meaning of them (the observation version)
+COMPATIBILITY_KEYS = ("mode", "num_objects", "vocabulary", "observation_size", "observation_version")
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,7 @@ class Environment:
     num_objects: int
     vocabulary: tuple[str, ...]
     observation_size: int
+    observation_version: int = OBSERVATION_VERSION
 
     @classmethod
     def build(cls, env_id: str, env_kwargs: dict, mode: Mode | str, num_objects: int) -> Environment:
@@ -67,6 +69,7 @@ class Environment:
                 content.get("observation_size")
                 or ObservationLayout(Mode.parse(content["mode"]), int(content["num_objects"])).size
             ),
+            observation_version=int(content.get("observation_version", 1)),  # absent: the first release
         )
 
     def as_content(self) -> dict:
@@ -78,6 +81,7 @@ class Environment:
             "num_objects": self.num_objects,
             "vocabulary": list(self.vocabulary),
             "observation_size": self.observation_size,
+            "observation_version": self.observation_version,
         }
 
     def compatibility(self) -> dict:
@@ -151,7 +155,7 @@ def check_compatible(datasets: Sequence[HasProvenance], doing: str) -> None:
         if key is not None:
             raise DatasetError(
                 f"cannot {doing} {first.path} and {other.path}: {key} differs "
-                f"({ours[key]!r} vs {theirs[key]!r}): use datasets of the same mode and number of objects"
+                f"({ours[key]!r} vs {theirs[key]!r}): {_fix(key)}"
             )
 
 
@@ -163,5 +167,28 @@ def check_matches(dataset: HasProvenance, expected: Environment, option: str, ta
     if key is not None:
         raise DatasetError(
             f"{option} {dataset.path}: its {key} {ours[key]!r} does not match {target}'s {key} "
-            f"{theirs[key]!r} ({key} differs): use a dataset of the same mode and number of objects"
+            f"{theirs[key]!r} ({key} differs): {_fix(key)}"
+        )
+
+
+def _fix(key: str) -> str:
+    if key == "observation_version":
+        return OUTDATED_FIX
+    return "use datasets of the same mode and number of objects"
+
+
+OUTDATED_FIX = (
+    "its observations were recorded by an earlier lanro whose numbers mean something else "
+    "(docs/environment.md, observation versions): collect it again"
+)
+
+
+def check_current(dataset: HasProvenance, use: str) -> None:
+    """Raise DatasetError unless ``dataset``'s observations are those of this toolkit's environment, as
+    a use next to the live environment needs (``use``: "--dataset", to train and evaluate on it)."""
+    version = dataset.environment.observation_version
+    if version != OBSERVATION_VERSION:
+        raise DatasetError(
+            f"{use} {dataset.path}: observation version {version}, this lanro's environment gives "
+            f"version {OBSERVATION_VERSION}: {OUTDATED_FIX}"
         )

@@ -11,6 +11,9 @@ from lanro.env.objects import mode_colours, mode_shapes
 from lanro.env.robot import ROBOT_OBS_SIZE
 
 OBJECT_DYNAMIC_SIZE = 12  # position, Euler orientation, linear velocity, angular velocity
+# what the observation's numbers mean, recorded with every dataset and checkpoint: 1, the first
+# release; 2, the end-effector roll taken in [0, 2 pi) instead of (-pi, pi] (docs/environment.md)
+OBSERVATION_VERSION = 2
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ BASE_POSITION = (-0.6, 0.0, 0.0)
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
 FINGER_LINKS = (9, 10)
+TWO_PI = 2.0 * np.pi
 EE_LINK = 11
 NEUTRAL_ARM = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
 NEUTRAL_FINGERS = (0.0, 0.0)
@@ -95,5 +96,8 @@ class Panda:
         out[0:3] = state[0]
         out[3:6] = state[6]
         out[6:9] = pb.getEulerFromQuaternion(state[1], physicsClientId=self.client)
+        # the downward gripper's roll sits on the +-pi wrap-around: taken in [0, 2 pi) it is continuous
+        # where the arm works (observation version 2, docs/environment.md)
+        out[6] %= TWO_PI
         out[9:16] = [j[0] for j in joints]
         self.ee_position = np.array(state[0])

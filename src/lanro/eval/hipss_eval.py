@@ -41,7 +41,9 @@ def _measure(checkpoint: HipssCheckpoint, dataset: LanroDataset, sequences: Sequ
 
 def evaluate_hipss(checkpoint: HipssCheckpoint, dataset: LanroDataset) -> dict:
     """The JSON-ready report of ``checkpoint`` on ``dataset`` (vocabularies must match)."""
-    checkpoint.check_fits(dataset.vocabulary, dataset.shapes.state, str(dataset.path))
+    checkpoint.check_fits(
+        dataset.vocabulary, dataset.shapes.state, str(dataset.path), dataset.environment.observation_version
+    )
     trained_on = checkpoint.meta.get("training", {}).get("dataset_fingerprint")
     return {
         "model": str(checkpoint.path),

@@ -18,6 +18,7 @@ from safetensors.torch import load_file, save
 
 from lanro.atomic import ReplaceRefused, check_replaceable, write_directory, write_file
 from lanro.env.language import Language
+from lanro.env.layout import OBSERVATION_VERSION
 from lanro.env.modes import Mode
 from lanro.file_hashes import record_problem, sealed
 from lanro.hipss.model import HipssArchitecture, HipssModel
@@ -46,9 +47,19 @@ class HipssCheckpoint:
         """Hash of the weights, architecture and vocabulary."""
         return self.meta["fingerprint"]
 
-    def check_fits(self, vocabulary: list[str], observation_size: int, where: str) -> None:
-        """Raise CheckpointError unless a dataset's vocabulary and observation size are the model's."""
+    def check_fits(
+        self, vocabulary: list[str], observation_size: int, where: str, observation_version: int
+    ) -> None:
+        """Raise CheckpointError unless a dataset's vocabulary, observation size and observation
+        version are the model's."""
         self.check_vocabulary(vocabulary, where)
+        trained_on = self.meta.get("observation_version", 1)
+        if observation_version != trained_on:
+            raise CheckpointError(
+                f"the HIPSS model {self.path or ''} was trained on observation version {trained_on} but "
+                f"{where} has version {observation_version} (docs/environment.md, observation versions): "
+                "train a model on this dataset (omit --model)"
+            )
         expected = self.model.architecture.observation_size
         if observation_size != expected:
             raise CheckpointError(
@@ -79,10 +90,16 @@ def weights_fingerprint(state: dict[str, torch.Tensor], architecture: dict, voca
 
 
 def save_checkpoint(
-    model: HipssModel, language: Language, path: str | Path, extra: dict, overwrite: bool = False
+    model: HipssModel,
+    language: Language,
+    path: str | Path,
+    extra: dict,
+    overwrite: bool = False,
+    observation_version: int = OBSERVATION_VERSION,
 ) -> HipssCheckpoint:
     """Write ``model`` to the directory ``path`` atomically; ``extra`` (training, metrics) goes into the
-    JSON. Refuses to replace an existing directory unless ``overwrite``."""
+    JSON; ``observation_version``: that of the episodes it learned from. Refuses to replace an
+    existing directory unless ``overwrite``."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise CheckpointError(f"{path} already exists: choose another model directory or pass --overwrite")
@@ -102,6 +119,7 @@ def save_checkpoint(
         "synonyms": language.synonyms,
         "verbs": list(language.verbs),
         "vocabulary": vocabulary,
+        "observation_version": observation_version,
         **extra,
     }
 

@@ -165,6 +165,7 @@ def train_model(source: LanroDataset, args: argparse.Namespace, save_to: Path) -
         save_to,
         training_record(source, config, trained),
         overwrite=args.overwrite,
+        observation_version=source.environment.observation_version,
     )
 
 
@@ -271,7 +272,12 @@ def run(source: LanroDataset, out: Path, args: argparse.Namespace, config: Relab
         if args.model:
             model = load_checkpoint(args.model)
             model.model.to(args.device)
-            model.check_fits(source.vocabulary, source.shapes.state, str(source.path))
+            model.check_fits(
+                source.vocabulary,
+                source.shapes.state,
+                str(source.path),
+                source.environment.observation_version,
+            )
         else:
             save_to = model_directory(args, source)
             model = train_model(source, args, save_to)

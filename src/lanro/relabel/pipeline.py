@@ -82,7 +82,9 @@ def heir_hindsights(source: LanroDataset, hindsight_prob: float, seed: int) -> d
 def hipss_hindsights(source: LanroDataset, model: HipssCheckpoint) -> tuple[dict[int, Hindsight], dict]:
     """Episode index -> the model's instruction for each wrong-object contact, and the agreement of
     those predictions with the expert's words where the dataset recorded them."""
-    model.check_fits(source.vocabulary, source.shapes.state, str(source.path))
+    model.check_fits(
+        source.vocabulary, source.shapes.state, str(source.path), source.environment.observation_version
+    )
     language = model.language
     sequences = contact_sequences(source)
     if len(sequences) == 0:

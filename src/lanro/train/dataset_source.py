@@ -6,15 +6,17 @@ import numpy as np
 
 from lanro.agent.batch import Batch
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.provenance import Environment, check_compatible
+from lanro.datasets.provenance import Environment, check_compatible, check_current
 from lanro.datasets.reader import LanroDataset
 
 
 def check_trainable_together(datasets: list[LanroDataset]) -> None:
-    """Raise DatasetError naming the first property on which the datasets differ."""
+    """Raise DatasetError naming the first property on which the datasets differ, or when their
+    observations are not those of the environment the policy will be evaluated in."""
     if not datasets:
         raise DatasetError("give at least one --dataset")
     check_compatible(datasets, "train on")
+    check_current(datasets[0], "--dataset")
 
 
 class DatasetSource:
