@@ -10,12 +10,14 @@ from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.hipss.augment import SymmetryAugmenter
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from lanro.hipss.grammar import COLOUR, slot_mask
+from lanro.hipss.grammar import COLOUR, names_own_goal, slot_mask
 from lanro.hipss.metrics import instruction_metrics
 from lanro.hipss.model import HipssArchitecture, HipssModel
 from lanro.hipss.sequences import SequenceBatcher, contact_sequences, success_sequences
 from lanro.hipss.training import HipssTrainConfig, predict, train_hipss
 from lanro.relabel.cli import main
+from lanro.relabel.core import RelabelConfig
+from lanro.relabel.pipeline import relabel_dataset
 from tests.cli import exit_code
 
 QUICK = HipssTrainConfig(epochs=100, patience=100, learning_rate=1e-3, seed=0)
@@ -242,3 +244,34 @@ def test_cli_refuses_to_replace_a_saved_model(noisy_default, tmp_path, capsys):
     (tmp_path / "m").mkdir()
     assert hipss("--in", noisy_default, "--save-model", tmp_path / "m", "--out", tmp_path / "x") == 1
     assert "reuse it with --model" in capsys.readouterr().err
+
+
+def test_a_prediction_naming_the_own_goal_is_recognised_across_verbs_and_synonyms():
+    language = Language(Mode.SHAPE, synonyms=True)
+    same = [language.encode("touch the red square")], [language.encode("reach the red block")]
+    other_colour = [language.encode("touch the red square")], [language.encode("touch the green square")]
+    other_shape = [language.encode("touch the red square")], [language.encode("touch the red cylinder")]
+    assert names_own_goal(language, *same).tolist() == [True]
+    assert names_own_goal(language, *other_colour).tolist() == [False]
+    assert names_own_goal(language, *other_shape).tolist() == [False]
+
+
+def test_hipss_relabels_no_episode_with_its_own_goal(noisy_default, trained, tmp_path):
+    source = LanroDataset(noisy_default)
+    model = save_checkpoint(
+        trained.model, trained.language, tmp_path / "m", {"validation": trained.validation}
+    )
+    report = relabel_dataset(source, tmp_path / "out", "hipss", RelabelConfig(), model=model)
+    out = LanroDataset(report.out)
+    instructions = out.episode_instructions()
+    source_instructions = source.episode_instructions()
+    language = source.language()
+    relabelled = np.flatnonzero(out.episodes["method"] != s.ORIGINAL)
+    assert len(relabelled) == report.episodes_with_signal > 0
+    for index in relabelled:
+        parent = int(out.episodes["source_episode"][index])
+        assert language.parse_object(instructions[index]) != language.parse_object(
+            source_instructions[parent]
+        )
+    contacts = len(contact_sequences(source))
+    assert report.episodes_with_signal + report.expert_agreement["own_goal"] == contacts

@@ -24,3 +24,17 @@ def slot_mask(language: Language) -> np.ndarray:
     for slot, words in enumerate(slots):
         mask[slot, [language.vocabulary.index(w) for w in words]] = True
     return mask
+
+
+def names_own_goal(language: Language, predicted: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(N,) bool: whether each predicted instruction names the same object (colour and shape, any verb
+    or synonym) as the episode's own instruction. Such a prediction is no hindsight instruction: the
+    episode did not reach its goal, so relabelling it would give the goal reward 0 where the
+    environment gave -1 (docs/relabelling.md)."""
+    return np.array(
+        [
+            language.parse_object(language.decode(a)) == language.parse_object(language.decode(b))
+            for a, b in zip(predicted, goals, strict=True)
+        ],
+        dtype=bool,
+    )

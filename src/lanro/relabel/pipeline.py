@@ -19,6 +19,7 @@ from lanro.datasets.provenance import dataset_metadata, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.hipss.checkpoint import HipssCheckpoint
+from lanro.hipss.grammar import names_own_goal
 from lanro.hipss.metrics import instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, contact_sequences
 from lanro.hipss.training import predict
@@ -59,6 +60,11 @@ class RelabelReport:
                 f"  model accuracy (held out, free-running): meaning {m['meaning']:.3f}, "
                 f"exact {m['exact']:.3f}, colour {m['colour']:.3f}, shape {m['shape']:.3f} (n={m['count']})"
             )
+        if self.expert_agreement and self.expert_agreement.get("own_goal"):
+            lines.append(
+                f"  {'predictions naming the own goal':<{width}}{self.expert_agreement['own_goal']:>7}"
+                "  (not relabelled: the episode missed that goal)"
+            )
         if self.expert_agreement and self.expert_agreement.get("count"):
             m = self.expert_agreement
             lines.append(
@@ -90,12 +96,16 @@ def hipss_hindsights(source: LanroDataset, model: HipssCheckpoint) -> tuple[dict
     if len(sequences) == 0:
         return {}, {"count": 0}
     tokens = predict(model.model, SequenceBatcher(source), sequences, language)
+    goals = source.column(s.INSTRUCTION)[source.episode_bounds[sequences.episodes]]
+    own_goal = names_own_goal(language, tokens, goals)
     found = {
         int(episode): Hindsight(step=int(end), instruction=language.decode(words), tokens=words)
-        for episode, end, words in zip(sequences.episodes, sequences.ends, tokens, strict=True)
+        for episode, end, words, own in zip(sequences.episodes, sequences.ends, tokens, own_goal, strict=True)
+        if not own
     }
     known = sequences.targets[:, 0] != 0
     agreement = instruction_metrics(tokens[known], sequences.targets[known], language)
+    agreement["own_goal"] = int(own_goal.sum())
     return found, agreement
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from lanro.datasets.episode import NO_STEP
 from lanro.env.language import INSTRUCTION_LENGTH, Language
 from lanro.env.layout import ObservationLayout
+from lanro.hipss.grammar import names_own_goal
 from lanro.hipss.model import HipssModel
 from lanro.hipss.sequences import SequenceBatcher, Sequences
 from lanro.hipss.training import HipssTrainConfig, predict, train_on_sequences
@@ -36,6 +37,7 @@ class HipssCompanion:
     active: bool = False
     validation: dict = field(default_factory=dict)
     trainings: int = 0
+    own_goal: int = 0  # predictions of the last labelling that named the episode's own goal
 
     def _batcher(self, replay: EpisodeReplay) -> SequenceBatcher:
         return SequenceBatcher(arrays=(replay.state, replay.next_state, np.asarray(replay.starts)))
@@ -79,7 +81,8 @@ class HipssCompanion:
 
     def label(self, replay: EpisodeReplay, positions: list[int] | None = None) -> int:
         """Predict instructions for live episodes with a wrong-object contact (all, or ``positions``);
-        returns how many were labelled."""
+        returns how many were labelled. A prediction that names the episode's own goal is dropped (the
+        episode missed that goal): ``own_goal`` counts them, per call."""
         if not self.active or self.model is None:
             return 0
         candidates = range(replay.num_episodes) if positions is None else positions
@@ -92,5 +95,8 @@ class HipssCompanion:
             np.zeros((len(chosen), INSTRUCTION_LENGTH), np.int64),
         )
         tokens = predict(self.model, self._batcher(replay), sequences, self.language)
-        replay.set_predictions(chosen, tokens)
-        return len(chosen)
+        goals = np.stack([replay.instruction[replay.starts[p]] for p in chosen])
+        own = names_own_goal(self.language, tokens, goals)
+        replay.set_predictions(chosen, [None if o else words for o, words in zip(own, tokens, strict=True)])
+        self.own_goal = int(own.sum())
+        return len(chosen) - self.own_goal

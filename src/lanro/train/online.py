@@ -339,6 +339,7 @@ def train_online(
                     "hipss_active": state.companion.active,
                     "hipss_meaning": state.companion.validation.get("meaning"),
                     "hipss_labelled": labelled,
+                    "hipss_own_goal": state.companion.own_goal,
                 }
             eval_jobs = list(enumerate(evaluation_seeds(config.eval_episodes, state.epoch)))
             evaluation = workers.run(

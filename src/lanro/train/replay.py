@@ -9,6 +9,7 @@ expert's, or a HIPSS prediction filled in later) and the step that achieved it.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -136,10 +137,10 @@ class EpisodeReplay:
             values = getattr(self, name)
             setattr(self, name, [values[i] for i in keep])
 
-    def set_predictions(self, positions: list[int], tokens: np.ndarray) -> None:
-        """Attach HIPSS predictions to the live episodes at ``positions``."""
+    def set_predictions(self, positions: list[int], tokens: Sequence[np.ndarray | None]) -> None:
+        """Attach HIPSS predictions to the live episodes at ``positions`` (``None`` clears one)."""
         for position, words in zip(positions, tokens, strict=True):
-            self.predicted_tokens[position] = np.asarray(words, dtype=np.int64)
+            self.predicted_tokens[position] = None if words is None else np.asarray(words, dtype=np.int64)
 
     def hindsight_sources(
         self, use_expert: bool, use_predictions: bool

@@ -1,0 +1,123 @@
+"""Online ablations: one setting changed at a time against the trainer's defaults, from scratch, so
+each choice of the sample-efficient configuration is a measured fact (docs/results.md, ablations).
+
+    .venv/bin/python benchmarks/online_ablations.py --mode default --hindsight heir \\
+        --variants base alpha-0.2 --epochs 10 --seeds 0
+    .venv/bin/python benchmarks/online_ablations.py --report
+
+Runs go to ``--out`` (scratch, resumable: a finished run is skipped, an interrupted one resumed); the
+small files of each (``config.json``, ``metrics.jsonl``) are copied after every run into
+``docs/results/ablations/<mode>-<hindsight>-<variant>-s<seed>/``, so the report regenerates from the
+repository. ``--report`` prints the success at fixed env-step budgets for every copied run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_experiment import run_cell
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "ablations"
+# each variant: the options it adds to the defaults of lanro-train --online
+VARIANTS: dict[str, list[str]] = {
+    "base": [],
+    "alpha-0.2": ["--alpha", "0.2"],
+    "alpha-0.05": ["--alpha", "0.05"],
+    "batch-256": ["--batch-size", "256"],
+    "utd-2x": ["--updates-per-cycle", "60"],
+}
+BUDGETS = (50_000, 100_000, 200_000, 400_000)
+
+
+def copy_small_files(run: Path, name: str) -> Path:
+    """Copy the run's config and metrics into the repository's results."""
+    target = RESULTS / name
+    target.mkdir(parents=True, exist_ok=True)
+    for file in ("config.json", "metrics.jsonl"):
+        if (run / file).is_file():
+            shutil.copy2(run / file, target / file)
+    return target
+
+
+def success_at(rows: list[dict], budget: int) -> float | None:
+    """The evaluation success of the last epoch within ``budget`` true env steps."""
+    within = [row for row in rows if row.get("env_steps", 0) <= budget]
+    if not within or rows[-1]["env_steps"] < budget * 0.999:
+        return None
+    return within[-1].get("eval_success")
+
+
+def report() -> None:
+    """One markdown row per copied run: success at each budget, the best epoch, the time."""
+    print("| run | " + " | ".join(f"{b // 1000} k" for b in BUDGETS) + " | best (env steps) | time |")
+    print("|---|" + "---|" * (len(BUDGETS) + 2))
+    for folder in sorted(RESULTS.glob("*")):
+        path = folder / "metrics.jsonl"
+        if not path.is_file():
+            continue
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        if not rows:
+            continue
+        cells = []
+        for budget in BUDGETS:
+            value = success_at(rows, budget)
+            cells.append("" if value is None else f"{value:.2f}")
+        best = max(rows, key=lambda row: row.get("eval_success", 0))
+        minutes = rows[-1].get("seconds", 0) / 60
+        print(
+            f"| {folder.name} | "
+            + " | ".join(cells)
+            + f" | {best['eval_success']:.2f} ({best['env_steps']:,})"
+            f" | {minutes:.0f} min |"
+        )
+
+
+def main() -> None:
+    """Run the asked variants one after another, then print the report."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--mode", default="default")
+    parser.add_argument("--hindsight", default="heir")
+    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=["base"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--epochs", type=int, default=10, help="epochs of 10,000 env steps (defaults)")
+    parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--out", type=Path, default=Path("ablation-runs"))
+    parser.add_argument("--report", action="store_true", help="only print the report of the copied runs")
+    args = parser.parse_args()
+    if not args.report:
+        for variant in args.variants:
+            for seed in args.seeds:
+                name = f"{args.mode}-{args.hindsight}-{variant}-s{seed}"
+                cell = [
+                    "--online",
+                    "--mode",
+                    args.mode,
+                    "--hindsight",
+                    args.hindsight,
+                    "--seed",
+                    str(seed),
+                    "--epochs",
+                    str(args.epochs),
+                    "--eval-episodes",
+                    str(args.eval_episodes),
+                    "--threads",
+                    "1",
+                    *VARIANTS[variant],
+                ]
+                started = time.perf_counter()
+                status = run_cell(args.out / name, cell, args.epochs, "epoch")
+                copy_small_files(args.out / name, name)
+                print(f"{name}: {status} ({time.perf_counter() - started:.0f} s)", flush=True)
+    report()
+
+
+if __name__ == "__main__":
+    main()
