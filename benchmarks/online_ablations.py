@@ -31,6 +31,8 @@ VARIANTS: dict[str, list[str]] = {
     "alpha-0.05": ["--alpha", "0.05"],
     "batch-256": ["--batch-size", "256"],
     "utd-2x": ["--updates-per-cycle", "60"],
+    "strategy-final": ["--strategy", "final"],
+    "k-8": ["--k", "8"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

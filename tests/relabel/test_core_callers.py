@@ -1,6 +1,6 @@
-"""The two callers of the relabelling core agree: for any episode, signal step, strategy and rewards,
-the online sampler draws only steps the dataset relabeller could choose, and gives a step the same
-reward, termination and success as the relabelled dataset does."""
+"""The two callers of the relabelling core agree: for any episode, signal step, strategy, k and
+rewards, the online sampler draws exactly the steps the dataset relabeller writes for that episode
+(same seed, same episode), and gives each the same reward, termination and success."""
 
 from __future__ import annotations
 
@@ -43,22 +43,28 @@ def test_the_online_sampler_and_the_dataset_relabeller_agree(case):
     replay = EpisodeReplay(64, 4, 3)
     replay.add(record)
     sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
-    batch = replay.sample(40, np.random.default_rng(seed), HindsightSampling(config, ratio=1.0), sources)
-    steps = batch.state.numpy()[:, STEP].astype(np.int64)
-    candidates = set(candidate_steps(strategy, signal, length, k).tolist())
-    assert set(steps.tolist()) <= candidates
+    rows = replay.relabel_rows(sources, config, seed)
+    assert sorted(rows.steps.tolist()) == chosen.tolist()  # the dataset's steps, no others
+    batch = replay.sample(40, np.random.default_rng(seed), HindsightSampling(config, ratio=1.0), rows)
+    drawn = min(40, len(rows))  # never more relabelled slots than relabelled transitions
+    steps = batch.state.numpy()[40 - drawn :, STEP].astype(np.int64)
+    assert set(steps.tolist()) <= set(chosen.tolist())
     offline_reward = dict(zip(chosen.tolist(), offline.rewards.tolist(), strict=True))
     offline_done = dict(zip(chosen.tolist(), offline.terminated.tolist(), strict=True))
-    for step, reward, done, tokens in zip(
-        steps, batch.reward.numpy(), batch.terminated.numpy(), batch.instruction.numpy(), strict=True
-    ):
+    relabelled = zip(
+        steps,
+        batch.reward.numpy()[40 - drawn :],
+        batch.terminated.numpy()[40 - drawn :],
+        batch.instruction.numpy()[40 - drawn :],
+        strict=True,
+    )
+    for step, reward, done, tokens in relabelled:
         assert (tokens == HINDSIGHT).all()
-        if step in offline_reward:
-            assert reward == np.float32(offline_reward[step]) and bool(done) == offline_done[step]
+        assert reward == np.float32(offline_reward[step]) and bool(done) == offline_done[step]
         assert reward == np.float32(achieved if step == signal else other)
     assert offline.success.tolist() == (chosen == signal).tolist()
     if strategy is Strategy.FINAL:  # no randomness: the dataset holds every candidate
-        assert set(chosen.tolist()) == candidates
+        assert set(chosen.tolist()) == set(candidate_steps(strategy, signal, length, k).tolist())
 
 
 @settings(max_examples=60, deadline=None)
@@ -73,8 +79,11 @@ def test_termination_follows_the_environment_in_both(case):
         replay.add(record)
         sampling = HindsightSampling(config, ratio=1.0, terminate_on_success=terminate)
         sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
-        batch = replay.sample(30, np.random.default_rng(0), sampling, sources)
-        at_signal = batch.state.numpy()[:, STEP] == signal
-        assert (batch.terminated.numpy()[at_signal] == float(terminate)).all()
-        assert (batch.terminated.numpy()[~at_signal] == 0).all()
+        rows = replay.relabel_rows(sources, config, 0)
+        batch = replay.sample(30, np.random.default_rng(0), sampling, rows)
+        drawn = min(30, len(rows))
+        at_signal = batch.state.numpy()[30 - drawn :, STEP] == signal
+        terminated = batch.terminated.numpy()[30 - drawn :]
+        assert (terminated[at_signal] == float(terminate)).all()
+        assert (terminated[~at_signal] == 0).all()
         assert offline.terminated.tolist() == ((offline.source_steps == signal) & terminate).tolist()

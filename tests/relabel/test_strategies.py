@@ -84,30 +84,3 @@ def test_selection_properties(length, data, k, strategy, seed):
     np.testing.assert_array_equal(steps, select_steps(strategy, t, length, k, rng(seed)))
     rewards = relabel_rewards(steps, t)
     assert (rewards == 0.0).sum() == int(t in steps)
-
-
-@settings(max_examples=100, deadline=None)
-@given(
-    lengths=st.lists(st.integers(1, 60), min_size=1, max_size=20),
-    data=st.data(),
-    k=st.integers(1, 4),
-    strategy=st.sampled_from(list(Strategy)),
-    seed=st.integers(0, 2**32 - 1),
-)
-def test_replay_sampling_stays_inside_the_candidates(lengths, data, k, strategy, seed):
-    from lanro.relabel.core import sample_steps
-
-    signals = [data.draw(st.integers(0, n - 1)) for n in lengths]
-    steps = sample_steps(strategy, np.array(signals), np.array(lengths), k, rng(seed))
-    for step, t, n in zip(steps, signals, lengths, strict=True):
-        assert step in candidate_steps(strategy, t, n, k)
-
-
-def test_replay_sampling_covers_the_candidates_uniformly():
-    from lanro.relabel.core import sample_steps
-
-    steps = sample_steps(Strategy.FUTURE, np.full(20000, 45), np.full(20000, 50), 2, rng(0))
-    counts = np.bincount(steps, minlength=50)[45:]
-    assert counts.min() > 3600 and counts.max() < 4400
-    final = sample_steps(Strategy.FINAL, np.full(3000, 1), np.full(3000, 50), 2, rng(1))
-    assert set(final.tolist()) == {0, 1}

@@ -60,17 +60,38 @@ def test_relabelled_samples_are_copies_with_the_hindsight_goal():
     stored_rewards = replay.reward.copy()
     sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
     assert sources[0].tolist() == [1] and sources[1].tolist() == [6]
-    sampling = HindsightSampling(RelabelConfig(Strategy.FUTURE, k=2), ratio=0.25)
-    batch = replay.sample(400, np.random.default_rng(1), sampling, sources)
+    config = RelabelConfig(Strategy.FUTURE, k=3)
+    rows = replay.relabel_rows(sources, config, seed=0)
+    assert len(rows) == 3 and rows.sources == 1 and set(rows.steps.tolist()) <= {6, 7, 8, 9}
+    sampling = HindsightSampling(config, ratio=0.25)
+    batch = replay.sample(400, np.random.default_rng(1), sampling, rows)
     tokens = batch.instruction.numpy()
     relabelled = (tokens == HINDSIGHT).all(axis=1)
-    assert relabelled.sum() == 100 and relabelled[300:].all()
+    # a quarter of the batch at most, and no more than the 3 relabelled transitions there are
+    assert relabelled.sum() == 3 and relabelled[397:].all()
     steps = batch.state.numpy()[relabelled, 1]
-    assert steps.min() >= 6 and steps.max() <= 9 and (batch.state.numpy()[relabelled, 0] == 1).all()
+    assert set(steps.tolist()) <= set(rows.steps.tolist()) and (batch.state.numpy()[relabelled, 0] == 1).all()
     rewards = batch.reward.numpy()[relabelled]
     np.testing.assert_array_equal(rewards, np.where(steps == 6, 0.0, -0.9).astype(np.float32))
     np.testing.assert_array_equal(replay.reward, stored_rewards)
     assert (replay.instruction[:20] == GOAL).all()
+
+
+def test_the_relabelled_share_reaches_the_ratio_once_there_are_enough_relabelled_transitions():
+    replay = EpisodeReplay(10_000, 4, 3)
+    for index in range(60):
+        replay.add(episode(index, signal=2))
+    rows = replay.relabel_rows(
+        replay.hindsight_sources(use_expert=True, use_predictions=False),
+        RelabelConfig(Strategy.FUTURE, k=2),
+        0,
+    )
+    assert len(rows) == 120 and rows.sources == 60
+    sampling = HindsightSampling(RelabelConfig(Strategy.FUTURE, k=2), ratio=0.25)
+    small = replay.sample(400, np.random.default_rng(0), sampling, rows)
+    assert (small.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 100  # 25 % of 400 < 120
+    large = replay.sample(1024, np.random.default_rng(0), sampling, rows)
+    assert (large.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 120  # capped by the rows
 
 
 def test_predictions_fill_in_where_the_expert_said_nothing():

@@ -1,7 +1,7 @@
 """The relabelling core, used by both callers: ``lanro-relabel`` writing a dataset of relabelled
-episodes (:func:`select_steps`: up to ``k`` steps per episode) and the online trainer relabelling copies
-of replayed transitions as it samples a batch (:func:`sample_steps`: one step per draw). Both take
-their steps from the same candidate sets, and their rewards, termination and success from
+episodes and the online trainer relabelling copies of replayed transitions as it samples a batch.
+Both take the same steps of an episode (:func:`select_steps`: up to ``k`` per episode, drawn once per
+episode from the seed and the episode), and their rewards, termination and success from
 :func:`relabel_outcome`, under one :class:`RelabelConfig` (docs/relabelling.md).
 
 Which transitions of an episode get relabelled with a hindsight instruction:
@@ -131,25 +131,6 @@ def _check(signal_step: int, length: int, k: int) -> None:
         raise ValueError(f"signal step {signal_step} outside the episode's steps 0..{length - 1}")
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
-
-
-def sample_steps(
-    strategy: Strategy,
-    signal_steps: np.ndarray,
-    lengths: np.ndarray,
-    k: int,
-    rng: np.random.Generator,
-) -> np.ndarray:
-    """One step per episode, drawn uniformly from that episode's candidates (for replay sampling).
-
-    The candidate sets are those of :func:`candidate_bounds`, as offline. Vectorised over episodes.
-    """
-    signal_steps = np.asarray(signal_steps, dtype=np.int64)
-    lengths = np.asarray(lengths, dtype=np.int64)
-    if np.any(signal_steps < 0) or np.any(signal_steps >= lengths):
-        raise ValueError("every signal step must lie inside its episode")
-    low, high = candidate_bounds(strategy, signal_steps, lengths, k)
-    return low + np.floor(rng.random(len(signal_steps)) * (high - low)).astype(np.int64)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.hipss.checkpoint import CheckpointError
 from lanro.progress import progress_bar
-from lanro.relabel.core import Strategy
+from lanro.relabel.core import DEFAULT_K, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
@@ -135,7 +135,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"
     )
     online.add_argument(
-        "--relabel-ratio", type=probability, help="share of relabelled transitions per batch (0.25)"
+        "--k",
+        type=positive_int,
+        default=DEFAULT_K,
+        help="relabelled transitions per hindsight episode, as lanro-relabel --k",
+    )
+    online.add_argument(
+        "--relabel-ratio",
+        type=probability,
+        help="largest share of relabelled transitions per batch (0.25); less while fewer exist",
     )
     online.add_argument("--hipss-gate", type=probability, default=0.7)
     online.add_argument("--prefill", action="append", default=[], help="dataset to start the replay with")
@@ -218,8 +226,10 @@ def run_online(
             latest["updates"] = state.agent.updates
         rate = (state.agent.updates - latest["updates"]) / max(now - latest["clock"], 1e-9)
         hipss = {}
+        if config.hindsight != "none":
+            hipss["relabelled"] = f"{state.relabelled_share:.0%}"
         if state.companion is not None:
-            hipss = {"hipss": "active" if state.companion.active else "below gate"}
+            hipss["hipss"] = "active" if state.companion.active else "below gate"
         bar.set_postfix(
             updates=state.agent.updates,
             updates_per_s=f"{rate:.1f}",
@@ -247,6 +257,7 @@ ONLINE_ONLY = (
     "updates_per_cycle",
     "replay_size",
     "strategy",
+    "k",
     "hipss_gate",
     "prefill",
     "record",
@@ -265,7 +276,7 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         return
     refuse_options(given, OFFLINE_ONLY, "to --online (options of --offline)")
     if args.hindsight == "none":
-        refuse_options(given, ("strategy", "relabel_ratio"), "with --hindsight none")
+        refuse_options(given, ("strategy", "k", "relabel_ratio"), "with --hindsight none")
     if args.hindsight not in ("heir", "heir+hipss"):
         refuse_options(given, ("hindsight_prob",), f"with --hindsight {args.hindsight} (it gates HEIR)")
     if args.hindsight not in ("hipss", "heir+hipss"):
@@ -337,6 +348,7 @@ def new_config(
         eval_episodes=args.eval_episodes,
         replay_size=args.replay_size,
         strategy=args.strategy,
+        k=args.k,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),

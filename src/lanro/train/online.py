@@ -45,7 +45,7 @@ from lanro.runtime.shards import load_shard, save_shard, shard_path
 from lanro.runtime.workers import PolicySnapshot, RolloutWorkers
 from lanro.threads import torch_threads
 from lanro.train.hipss_companion import HipssCompanion
-from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
+from lanro.train.replay import EpisodeReplay, HindsightSampling, RelabelRows, load_replay, save_replay
 
 HINDSIGHT_MODES = ("none", "heir", "hipss", "heir+hipss")
 RECORD_SHARDS = "record-shards"
@@ -138,6 +138,7 @@ class OnlineState:
     next_episode: int = 0
     env_steps: int = 0
     eval_steps: int = 0
+    relabelled_share: float = 0.0  # of the last cycle's batches (recomputed every cycle, not saved)
 
 
 def check_prefill(dataset: LanroDataset, config: OnlineConfig) -> None:
@@ -158,6 +159,14 @@ def _prefill(
             agent.normaliser.update(record.states)
             added += 1
     return added
+
+
+def relabelled_share(hindsight: HindsightSampling | None, rows: RelabelRows, batch_size: int) -> float:
+    """The share of each batch that is relabelled: the configured ratio, or less while there are fewer
+    relabelled transitions to draw from (:meth:`EpisodeReplay.sample`)."""
+    if hindsight is None or not len(rows):
+        return 0.0
+    return min(round(batch_size * hindsight.ratio), len(rows)) / batch_size
 
 
 def _companion(
@@ -324,9 +333,11 @@ def train_online(
                     use_predictions=state.companion is not None and state.companion.active,
                 )
                 hindsight = sampling if config.hindsight != "none" else None
+                rows = state.replay.relabel_rows(sources, sampling.relabel, config.seed)
+                state.relabelled_share = relabelled_share(hindsight, rows, config.sac.batch_size)
                 for _ in range(config.updates_per_cycle):
                     losses = state.agent.update(
-                        state.replay.sample(config.sac.batch_size, state.rng, hindsight, sources)
+                        state.replay.sample(config.sac.batch_size, state.rng, hindsight, rows)
                     )
                 if on_cycle is not None:
                     on_cycle(state, None)
@@ -354,7 +365,9 @@ def train_online(
                 "episodes": state.next_episode,
                 **result.as_dict(),
                 "eval_steps": state.eval_steps,
-                "relabel_sources": len(sources[0]),
+                "relabel_sources": rows.sources,
+                "relabel_rows": len(rows),
+                "relabelled_share": round(state.relabelled_share, 4),
                 **hipss_row,
                 **losses,
                 "seconds": round(time.perf_counter() - clock, 1),

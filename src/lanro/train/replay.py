@@ -18,7 +18,7 @@ import numpy as np
 from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
 from lanro.env.language import INSTRUCTION_LENGTH
-from lanro.relabel.core import RelabelConfig, relabel_outcome, sample_steps
+from lanro.relabel.core import STEPS_STREAM, RelabelConfig, episode_rng, relabel_outcome, select_steps
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,23 @@ class HindsightSampling:
     relabel: RelabelConfig = field(default_factory=RelabelConfig)
     ratio: float = 0.25
     terminate_on_success: bool = False
+
+
+@dataclass(frozen=True)
+class RelabelRows:
+    """The relabelled transitions a batch can draw, one row each: for every source episode the steps
+    the dataset relabeller would write for it (``select_steps``: up to ``k`` per episode, chosen once
+    per episode from the run's seed and the episode's id), with the signal step and the hindsight
+    instruction's tokens."""
+
+    positions: np.ndarray  # (R,) the episode's position in the replay
+    steps: np.ndarray  # (R,) the relabelled step
+    signal_steps: np.ndarray  # (R,) the step that achieved the hindsight goal
+    tokens: np.ndarray  # (R, L) the hindsight instruction
+    sources: int  # episodes the rows come from
+
+    def __len__(self) -> int:
+        return len(self.positions)
 
 
 class EpisodeReplay:
@@ -161,20 +178,41 @@ class EpisodeReplay:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, INSTRUCTION_LENGTH), np.int64)
         return np.array(positions), np.array(steps, dtype=np.int64), np.stack(tokens)
 
+    def relabel_rows(
+        self, sources: tuple[np.ndarray, np.ndarray, np.ndarray], relabel: RelabelConfig, seed: int
+    ) -> RelabelRows:
+        """The relabelled transitions of ``sources`` (:meth:`hindsight_sources`) under ``relabel``, the
+        same steps the dataset relabeller chooses (docs/relabelling.md)."""
+        positions, signal_steps, tokens = sources
+        rows: list[tuple[int, int, int, int]] = []
+        for source, (position, signal) in enumerate(zip(positions, signal_steps, strict=True)):
+            rng = episode_rng(seed, self.episode_ids[position], STEPS_STREAM)
+            chosen = select_steps(relabel.strategy, int(signal), self.lengths[position], relabel.k, rng)
+            rows.extend((int(position), int(step), int(signal), source) for step in chosen)
+        table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        return RelabelRows(
+            positions=table[:, 0],
+            steps=table[:, 1],
+            signal_steps=table[:, 2],
+            tokens=tokens[table[:, 3]] if len(table) else np.zeros((0, self.instruction.shape[1]), np.int64),
+            sources=len(positions),
+        )
+
     def sample(
         self,
         batch_size: int,
         rng: np.random.Generator,
         hindsight: HindsightSampling | None = None,
-        sources: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        rows: RelabelRows | None = None,
     ) -> Batch:
-        """A batch of copies: uniform transitions, plus up to ``hindsight.ratio`` relabelled ones drawn
-        from ``sources`` (see :meth:`hindsight_sources`)."""
+        """A batch of copies: uniform transitions, plus relabelled ones drawn from ``rows``
+        (:meth:`relabel_rows`): ``hindsight.ratio`` of the batch at most, and no more than there are
+        rows, so no relabelled transition is drawn more than once per batch on average."""
         if not self.starts:
             raise ValueError("the replay buffer is empty")
         relabelled = 0
-        if hindsight is not None and sources is not None and len(sources[0]):
-            relabelled = round(batch_size * hindsight.ratio)
+        if hindsight is not None and rows is not None and len(rows):
+            relabelled = min(round(batch_size * hindsight.ratio), len(rows))
         starts, lengths, cumulative = self._episode_index()
         picks = rng.integers(0, cumulative[-1], size=batch_size - relabelled)
         episode = np.searchsorted(cumulative, picks, side="right")
@@ -186,19 +224,16 @@ class EpisodeReplay:
         terminated = self.terminated[index]
         instruction = self.instruction[index]
         if relabelled:
-            positions, steps, tokens = sources
-            chosen = rng.integers(0, len(positions), size=relabelled)
-            episodes = positions[chosen]
-            config = hindsight.relabel
-            at = sample_steps(config.strategy, steps[chosen], lengths[episodes], config.k, rng)
-            outcome = relabel_outcome(at, steps[chosen], config, hindsight.terminate_on_success)
-            rows = starts[episodes] + at
-            state = np.concatenate([state, self.state[rows]])
-            next_state = np.concatenate([next_state, self.next_state[rows]])
-            action = np.concatenate([action, self.action[rows]])
+            chosen = rng.integers(0, len(rows), size=relabelled)
+            at, signal = rows.steps[chosen], rows.signal_steps[chosen]
+            outcome = relabel_outcome(at, signal, hindsight.relabel, hindsight.terminate_on_success)
+            frames = starts[rows.positions[chosen]] + at
+            state = np.concatenate([state, self.state[frames]])
+            next_state = np.concatenate([next_state, self.next_state[frames]])
+            action = np.concatenate([action, self.action[frames]])
             reward = np.concatenate([reward, outcome.rewards])
             terminated = np.concatenate([terminated, outcome.terminated.astype(np.float32)])
-            instruction = np.concatenate([instruction, tokens[chosen]])
+            instruction = np.concatenate([instruction, rows.tokens[chosen]])
         return Batch.from_numpy(state, instruction, action, reward, next_state, terminated)
 
 
