@@ -1,5 +1,7 @@
 """HIPSS on real collected data: the network's fixes, training that learns, checkpoints, the CLI."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -194,7 +196,9 @@ def test_cli_trains_relabels_and_reuses_the_model(noisy_default, tmp_path, capsy
     assert relabelled.content["source"]["model"]["fingerprint"] == model.fingerprint
     assert model.meta["training"]["dataset_fingerprint"] == source.fingerprint
     contacts = (source.episodes["wrong_contact_step"] >= 0).sum()
-    assert relabelled.num_episodes == source.num_episodes + contacts
+    own_goal = re.search(r"predictions naming the own goal\s+(\d+)", report)
+    dropped = int(own_goal.group(1)) if own_goal else 0  # they are not hindsight instructions
+    assert relabelled.num_episodes == source.num_episodes + contacts - dropped
     sentences = set(source.language().all_sentences())
     for index in range(source.num_episodes, relabelled.num_episodes):
         record = relabelled.episode(index)
