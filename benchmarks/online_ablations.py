@@ -33,6 +33,9 @@ VARIANTS: dict[str, list[str]] = {
     "utd-2x": ["--updates-per-cycle", "60"],
     "strategy-final": ["--strategy", "final"],
     "k-8": ["--k", "8"],
+    "n-step-3": ["--n-step", "3"],
+    "n-step-5": ["--n-step", "5"],
+    "n-step-5-alpha-0.2": ["--n-step", "5", "--alpha", "0.2"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

@@ -264,3 +264,19 @@ def test_grouped_language_encoding_equals_each_encoder():
         for mine, theirs in zip(encoders[1].parameters(), alone.parameters(), strict=True):
             torch.testing.assert_close(mine.grad, theirs.grad, rtol=1e-5, atol=1e-6)
         assert all(p.grad is None or not p.grad.any() for p in encoders[0].parameters())
+
+
+def test_an_n_step_discount_replaces_gamma_in_the_bellman_target():
+    import dataclasses
+
+    base = fixed_batch()
+    ones = torch.ones(len(base))
+    # a discount of 0 bootstraps nothing, like a termination; a discount of gamma is one-step SAC
+    cut = agent().update(dataclasses.replace(base, discount=torch.zeros(len(base))))
+    ended = agent().update(dataclasses.replace(base, terminated=ones))
+    assert cut == ended
+    gamma = agent().config.gamma
+    plain = agent().update(base)
+    explicit = agent().update(dataclasses.replace(base, discount=torch.full((len(base),), gamma)))
+    assert plain["critic_loss"] == pytest.approx(explicit["critic_loss"], rel=1e-6)
+    assert plain["critic_loss"] != cut["critic_loss"]

@@ -1,6 +1,8 @@
 """The episode replay buffer: eviction, uniform sampling, relabelling on copies at sampling time."""
 
 import numpy as np
+import pytest
+import torch
 
 from lanro.datasets.episode import EpisodeRecord
 from lanro.relabel.core import RelabelConfig, Strategy
@@ -120,3 +122,63 @@ def test_save_and_load_round_trip(tmp_path):
     loaded.add(episode(9))
     replay.add(episode(9))
     assert loaded.starts == replay.starts
+
+
+def test_n_step_returns_sum_discounted_rewards_within_the_episode():
+    replay = EpisodeReplay(100, 4, 3)
+    first, second = episode(0, length=6), episode(1, length=6)
+    first.rewards[:] = [-1, -1, 0, -1, 0, -1]
+    second.rewards[:] = 0.0  # a different episode: never summed into the first's returns
+    replay.add(first)
+    replay.add(second)
+    gamma = 0.5
+    batch = replay.sample(2000, np.random.default_rng(0), n_step=3, gamma=gamma)
+    step = batch.state.numpy()[:, 1].astype(int)
+    owner = batch.state.numpy()[:, 0].astype(int)
+    for row in np.flatnonzero(owner == 0)[:50]:
+        t = step[row]
+        m = min(3, 6 - t)
+        expected = sum(gamma**k * first.rewards[t + k] for k in range(m))
+        assert batch.reward[row].item() == pytest.approx(expected)
+        assert batch.discount[row].item() == pytest.approx(gamma**m)
+        assert batch.next_state[row, 1].item() == t + m  # next state of step t + m - 1 (states + 1)
+    assert set(step[owner == 0].tolist()) == set(range(6))
+    assert (batch.reward.numpy()[owner == 1] == 0).all()
+
+
+def test_n_step_returns_stop_at_a_true_termination():
+    replay = EpisodeReplay(100, 4, 3)
+    ended = episode(0, length=5)
+    ended.terminated[2] = True
+    replay.add(ended)
+    batch = replay.sample(500, np.random.default_rng(0), n_step=4, gamma=0.9)
+    step = batch.state.numpy()[:, 1].astype(int)
+    for row in np.flatnonzero(step == 0)[:5]:
+        assert batch.reward[row].item() == pytest.approx(-1 - 0.9 - 0.81)  # steps 0, 1, 2, then the end
+        assert batch.terminated[row].item() == 1.0 and batch.next_state[row, 1].item() == 3
+
+
+def test_n_step_relabelled_copies_sum_the_relabelled_rewards():
+    replay = EpisodeReplay(100, 4, 3)
+    replay.add(episode(0, length=10, signal=6))
+    config = RelabelConfig(Strategy.FINAL, k=2)  # steps 4, 5, 6: the signal step is the last
+    rows = replay.relabel_rows(replay.hindsight_sources(use_expert=True, use_predictions=False), config, 0)
+    batch = replay.sample(
+        50, np.random.default_rng(0), HindsightSampling(config, ratio=1.0), rows, n_step=3, gamma=0.5
+    )
+    relabelled = (batch.instruction.numpy() == HINDSIGHT).all(axis=1)
+    for state, reward in zip(batch.state.numpy()[relabelled], batch.reward.numpy()[relabelled], strict=True):
+        t = int(state[1])
+        expected = sum(0.5**k * (0.0 if t + k == 6 else -0.9) for k in range(3))
+        assert reward == pytest.approx(expected)
+
+
+def test_one_step_sampling_is_the_plain_transition():
+    replay = EpisodeReplay(100, 4, 3)
+    replay.add(episode(0))
+    one = replay.sample(64, np.random.default_rng(5))
+    same = replay.sample(64, np.random.default_rng(5), n_step=1, gamma=0.5)
+    assert one.discount is None and same.discount is None
+    for name in ("state", "next_state", "reward", "terminated", "instruction"):
+        assert torch.equal(getattr(one, name), getattr(same, name))
+    np.testing.assert_array_equal(one.next_state.numpy(), one.state.numpy() + 1)

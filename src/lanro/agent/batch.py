@@ -18,6 +18,9 @@ class Batch:
     reward: torch.Tensor  # (B,) float32
     next_state: torch.Tensor  # (B, D) float32
     terminated: torch.Tensor  # (B,) float32, 1.0 where the episode truly ended
+    # (B,) float32 gamma^m of an m-step return (``reward`` then sums m discounted rewards and
+    # ``next_state`` is m steps on); None: one-step transitions, bootstrapped with gamma
+    discount: torch.Tensor | None = None
 
     @classmethod
     def from_numpy(
@@ -28,6 +31,7 @@ class Batch:
         reward: np.ndarray,
         next_state: np.ndarray,
         terminated: np.ndarray,
+        discount: np.ndarray | None = None,
     ) -> Batch:
         """Wrap numpy arrays (no copy where dtypes already match)."""
         return cls(
@@ -37,6 +41,9 @@ class Batch:
             reward=torch.from_numpy(np.ascontiguousarray(reward, dtype=np.float32)),
             next_state=torch.from_numpy(np.ascontiguousarray(next_state, dtype=np.float32)),
             terminated=torch.from_numpy(np.ascontiguousarray(terminated, dtype=np.float32)),
+            discount=None
+            if discount is None
+            else torch.from_numpy(np.ascontiguousarray(discount, dtype=np.float32)),
         )
 
     def to(self, device: torch.device) -> Batch:
@@ -45,7 +52,7 @@ class Batch:
             return self
         return Batch(
             *(
-                tensor.to(device, non_blocking=True)
+                None if tensor is None else tensor.to(device, non_blocking=True)
                 for tensor in (
                     self.state,
                     self.instruction,
@@ -53,6 +60,7 @@ class Batch:
                     self.reward,
                     self.next_state,
                     self.terminated,
+                    self.discount,
                 )
             )
         )

@@ -149,7 +149,8 @@ class LcsacAgent:
                 *self.actor.distribution_from(next_state, language.detach()), self.generator
             )
             next_q = self.targets.from_language(next_state, next_action, target_languages).min(dim=0).values
-            target = batch.reward + config.gamma * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
+            discount = config.gamma if batch.discount is None else batch.discount
+            target = batch.reward + discount * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
             if config.clip_target:
                 target = target.clamp(self.q_min, 0.0)
         mean, log_std = self.actor.distribution_from(state, language)

@@ -135,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"
     )
     online.add_argument(
+        "--n-step",
+        type=positive_int,
+        default=1,
+        help="m-step returns of up to this many steps, cut at the episode's end (1: one-step, the paper's)",
+    )
+    online.add_argument(
         "--k",
         type=positive_int,
         default=DEFAULT_K,
@@ -258,6 +264,7 @@ ONLINE_ONLY = (
     "replay_size",
     "strategy",
     "k",
+    "n_step",
     "hipss_gate",
     "prefill",
     "record",
@@ -349,6 +356,7 @@ def new_config(
         replay_size=args.replay_size,
         strategy=args.strategy,
         k=args.k,
+        n_step=args.n_step,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),

@@ -69,6 +69,7 @@ class OnlineConfig:
     strategy: str = "future"
     k: int = 2
     relabel_ratio: float = 0.25
+    n_step: int = 1  # m-step returns of up to this many steps (1: one-step SAC, the paper's)
     hipss_gate: float = 0.7
     prefill: tuple[str, ...] = ()
     record: str | None = None
@@ -83,7 +84,15 @@ class OnlineConfig:
             raise ValueError(f"--hindsight {self.hindsight!r}: choose one of {', '.join(HINDSIGHT_MODES)}")
         Mode.parse(self.mode)
         Strategy.parse(self.strategy)
-        for name in ("epochs", "cycles", "episodes_per_worker", "eval_episodes", "replay_size", "threads"):
+        for name in (
+            "epochs",
+            "cycles",
+            "episodes_per_worker",
+            "eval_episodes",
+            "replay_size",
+            "threads",
+            "n_step",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
         if self.workers < 0:
@@ -337,7 +346,14 @@ def train_online(
                 state.relabelled_share = relabelled_share(hindsight, rows, config.sac.batch_size)
                 for _ in range(config.updates_per_cycle):
                     losses = state.agent.update(
-                        state.replay.sample(config.sac.batch_size, state.rng, hindsight, rows)
+                        state.replay.sample(
+                            config.sac.batch_size,
+                            state.rng,
+                            hindsight,
+                            rows,
+                            n_step=config.n_step,
+                            gamma=config.sac.gamma,
+                        )
                     )
                 if on_cycle is not None:
                     on_cycle(state, None)

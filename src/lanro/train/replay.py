@@ -9,7 +9,7 @@ expert's, or a HIPSS prediction filled in later) and the step that achieved it.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -204,10 +204,16 @@ class EpisodeReplay:
         rng: np.random.Generator,
         hindsight: HindsightSampling | None = None,
         rows: RelabelRows | None = None,
+        n_step: int = 1,
+        gamma: float = 0.98,
     ) -> Batch:
         """A batch of copies: uniform transitions, plus relabelled ones drawn from ``rows``
         (:meth:`relabel_rows`): ``hindsight.ratio`` of the batch at most, and no more than there are
-        rows, so no relabelled transition is drawn more than once per batch on average."""
+        rows, so no relabelled transition is drawn more than once per batch on average.
+
+        ``n_step`` > 1 gives m-step returns (m = ``n_step``, fewer at the episode's end or a true
+        termination): ``reward`` sums the m rewards discounted by ``gamma``, ``next_state`` is the state m
+        steps on and ``discount`` is gamma^m. Relabelled copies sum the relabelled rewards of their steps."""
         if not self.starts:
             raise ValueError("the replay buffer is empty")
         relabelled = 0
@@ -218,23 +224,70 @@ class EpisodeReplay:
         episode = np.searchsorted(cumulative, picks, side="right")
         index = starts[episode] + picks - (cumulative[episode] - lengths[episode])
         state = self.state[index]
-        next_state = self.next_state[index]
         action = self.action[index]
-        reward = self.reward[index]
-        terminated = self.terminated[index]
         instruction = self.instruction[index]
+        ends = starts[episode] + lengths[episode]
+        reward, last, terminated, discount = self._returns(
+            index, ends, n_step, gamma, lambda k, frames: (self.reward[frames], self.terminated[frames] > 0)
+        )
         if relabelled:
             chosen = rng.integers(0, len(rows), size=relabelled)
             at, signal = rows.steps[chosen], rows.signal_steps[chosen]
-            outcome = relabel_outcome(at, signal, hindsight.relabel, hindsight.terminate_on_success)
-            frames = starts[rows.positions[chosen]] + at
+            first = starts[rows.positions[chosen]]
+            frames = first + at
+
+            def relabelled_outcome(k: int, frames_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                outcome = relabel_outcome(
+                    frames_k - first, signal, hindsight.relabel, hindsight.terminate_on_success
+                )
+                return outcome.rewards, outcome.terminated
+
+            ends_r = first + lengths[rows.positions[chosen]]
+            reward_r, last_r, terminated_r, discount_r = self._returns(
+                frames, ends_r, n_step, gamma, relabelled_outcome
+            )
             state = np.concatenate([state, self.state[frames]])
-            next_state = np.concatenate([next_state, self.next_state[frames]])
             action = np.concatenate([action, self.action[frames]])
-            reward = np.concatenate([reward, outcome.rewards])
-            terminated = np.concatenate([terminated, outcome.terminated.astype(np.float32)])
             instruction = np.concatenate([instruction, rows.tokens[chosen]])
-        return Batch.from_numpy(state, instruction, action, reward, next_state, terminated)
+            reward = np.concatenate([reward, reward_r])
+            last = np.concatenate([last, last_r])
+            terminated = np.concatenate([terminated, terminated_r])
+            discount = np.concatenate([discount, discount_r])
+        return Batch.from_numpy(
+            state,
+            instruction,
+            action,
+            reward,
+            self.next_state[last],
+            terminated.astype(np.float32),
+            None if n_step == 1 else discount,
+        )
+
+    def _returns(
+        self,
+        first: np.ndarray,
+        ends: np.ndarray,
+        n_step: int,
+        gamma: float,
+        outcome: Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Up-to-``n_step`` returns from the frames ``first`` (each episode ending before ``ends``):
+        the discounted reward sums, the last frame used, whether it was a true termination, and
+        gamma^m. ``outcome(k, frames)`` gives the rewards and terminations of the k-th steps."""
+        total = np.zeros(len(first), dtype=np.float32)
+        scale = np.ones(len(first), dtype=np.float32)
+        last, done = first.copy(), np.zeros(len(first), dtype=bool)
+        alive = np.ones(len(first), dtype=bool)
+        for k in range(n_step):
+            frames = np.minimum(first + k, ends - 1)
+            valid = alive & (first + k < ends)
+            rewards, terminations = outcome(k, frames)
+            total += np.where(valid, scale * rewards, 0.0).astype(np.float32)
+            last = np.where(valid, frames, last)
+            done = np.where(valid, terminations, done)
+            scale = np.where(valid, scale * np.float32(gamma), scale)
+            alive = valid & ~terminations
+        return total, last, done, scale
 
 
 ARRAYS = ("state", "next_state", "action", "reward", "terminated", "instruction", "success")
