@@ -36,6 +36,9 @@ VARIANTS: dict[str, list[str]] = {
     "n-step-3": ["--n-step", "3"],
     "n-step-5": ["--n-step", "5"],
     "n-step-5-alpha-0.2": ["--n-step", "5", "--alpha", "0.2"],
+    "n-step-3-alpha-0.05": ["--n-step", "3", "--alpha", "0.05"],
+    "layers-3": ["--hidden-layers", "3"],
+    "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

@@ -280,3 +280,36 @@ def test_an_n_step_discount_replaces_gamma_in_the_bellman_target():
     explicit = agent().update(dataclasses.replace(base, discount=torch.full((len(base),), gamma)))
     assert plain["critic_loss"] == pytest.approx(explicit["critic_loss"], rel=1e-6)
     assert plain["critic_loss"] != cut["critic_loss"]
+
+
+def test_deeper_networks_learn_and_round_trip(tmp_path):
+    from lanro.agent.checkpoint import load_agent, save_agent
+    from lanro.agent.policy import AgentPolicy, PolicySnapshot
+
+    deep, batch = agent(hidden_layers=3), fixed_batch()
+    assert len(deep.actor.deeper) == 2 and all(len(c.deeper) == 2 for c in deep.critics.members)
+    first = [deep.update(batch)["critic_loss"] for _ in range(5)]
+    for _ in range(200):
+        last = deep.update(batch)["critic_loss"]
+    assert last < 0.5 * np.mean(first)
+    save_agent(deep, tmp_path / "agent", {"vocabulary": []})
+    loaded, _ = load_agent(tmp_path / "agent")
+    for name, value in deep.critics.state_dict().items():
+        assert torch.equal(loaded.critics.state_dict()[name], value)
+    observation = {
+        "observation": np.linspace(-1, 1, SIZES.observation),
+        "instruction": np.array([8, 7, 3, 6]),
+    }
+    snapshot = PolicySnapshot.of(deep.actor, deep.normaliser).policy(SIZES, one_hot=False, deterministic=True)
+    expected = AgentPolicy(deep.actor, deep.normaliser, deterministic=True).act(observation)
+    np.testing.assert_array_equal(snapshot.act(observation), expected)
+
+
+def test_the_paper_depth_keeps_the_initial_weights():
+    plain, explicit = (
+        LcsacAgent(SIZES, SacConfig(), seed=3),
+        LcsacAgent(SIZES, SacConfig(hidden_layers=1), seed=3),
+    )
+    for name, value in plain.critics.state_dict().items():
+        assert torch.equal(explicit.critics.state_dict()[name], value)
+    assert not any(key.startswith("deeper") for key in plain.actor.state_dict())

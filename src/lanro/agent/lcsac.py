@@ -45,6 +45,7 @@ class SacConfig:
     one_hot: bool = False  # one-hot words instead of learned embeddings (worse in the paper's Table II)
     bc_weight: float = 0.0  # behaviour cloning term for offline training on narrow data
     clip_target: bool = True  # clip Bellman targets to the reachable range [-1/(1-gamma), 0]
+    hidden_layers: int = 1  # 256-unit layers after the joint one (1: the paper's networks)
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -95,9 +96,13 @@ class LcsacAgent:
         self._encode = encode_together if self.kernels.grouped_gru else encode_each
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot)
+            self.actor = Actor(
+                sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, config.hidden_layers
+            )
             count = 2 if config.twin_critics else 1
-            self.critics = Critics(sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count)
+            self.critics = Critics(
+                sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count, config.hidden_layers
+            )
         self.actor.to(self.device)
         self.critics.to(self.device)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)

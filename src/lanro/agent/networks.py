@@ -164,16 +164,38 @@ def encode_each(encoders: list[LanguageEncoder], instructions: Instructions) -> 
     return features
 
 
+def deeper_layers(hidden_layers: int) -> nn.ModuleList:
+    """The Linear(256 -> 256) layers after the first joint hidden layer (``hidden_layers`` - 1 of them;
+    the paper's networks have none)."""
+    if hidden_layers < 1:
+        raise ValueError(f"--hidden-layers must be at least 1, got {hidden_layers}")
+    return nn.ModuleList(nn.Linear(HIDDEN, HIDDEN) for _ in range(hidden_layers - 1))
+
+
+def hidden_layers_of(state: dict) -> int:
+    """How many hidden layers the network whose ``state_dict`` this is has."""
+    return 1 + len({key.split(".")[1] for key in state if key.startswith("deeper.")})
+
+
 class Actor(nn.Module):
     """pi(a | o, g): obs features Linear(obs -> 128) + ReLU and language features (32), then
-    Linear(160 -> 256) + ReLU -> mean and log-std heads; a tanh-squashed Gaussian."""
+    Linear(160 -> 256) + ReLU (and ``hidden_layers`` - 1 more Linear(256 -> 256) + ReLU) -> mean and
+    log-std heads; a tanh-squashed Gaussian."""
 
-    def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):
+    def __init__(
+        self,
+        observation_size: int,
+        action_size: int,
+        vocabulary_size: int,
+        one_hot: bool = False,
+        hidden_layers: int = 1,
+    ):
         super().__init__()
         fan_in = OBS_FEATURES + LANGUAGE_FEATURES
         self.language = LanguageEncoder(vocabulary_size, one_hot)
         self.observation = nn.Sequential(nn.Linear(observation_size, OBS_FEATURES), nn.ReLU(inplace=True))
         self.trunk = nn.Linear(fan_in, HIDDEN)
+        self.deeper = deeper_layers(hidden_layers)
         self.heads = nn.Linear(HIDDEN, 2 * action_size)  # the mean and log-std heads side by side
 
     def distribution(self, obs: torch.Tensor, tokens: Instructions) -> tuple[torch.Tensor, torch.Tensor]:
@@ -185,6 +207,8 @@ class Actor(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`distribution` from already encoded language features."""
         features = torch.relu_(joint_linear(self.trunk, self.observation(obs), language))
+        for layer in self.deeper:
+            features = torch.relu_(layer(features))
         mean, log_std = self.heads(features).chunk(2, dim=1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
@@ -210,7 +234,14 @@ class Critic(nn.Module):
     action (``lanro.agent.policy_value``).
     """
 
-    def __init__(self, observation_size: int, action_size: int, vocabulary_size: int, one_hot: bool = False):
+    def __init__(
+        self,
+        observation_size: int,
+        action_size: int,
+        vocabulary_size: int,
+        one_hot: bool = False,
+        hidden_layers: int = 1,
+    ):
         super().__init__()
         self.language = LanguageEncoder(vocabulary_size, one_hot)
         self.observation = nn.Sequential(nn.Linear(observation_size, OBS_FEATURES), nn.ReLU(inplace=True))
@@ -221,6 +252,7 @@ class Critic(nn.Module):
         bound = 1.0 / math.sqrt(2 * OBS_FEATURES + LANGUAGE_FEATURES)  # nn.Linear's init for 288 inputs
         for parameter in (self.head_state.weight, self.head_state.bias, self.head_action.weight):
             nn.init.uniform_(parameter, -bound, bound)
+        self.deeper = deeper_layers(hidden_layers)  # made last: the paper's layers keep their init
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(B,) Q values."""
@@ -249,7 +281,9 @@ class Critic(nn.Module):
         return features, hidden
 
     def value_from(self, hidden: torch.Tensor) -> torch.Tensor:
-        """(B,) Q values from the hidden layer."""
+        """(B,) Q values from the (first) hidden layer, through the deeper layers if any."""
+        for layer in self.deeper:
+            hidden = torch.relu_(layer(hidden))
         return F.linear(hidden, self.out.weight, self.out.bias).squeeze(1)
 
 
@@ -263,10 +297,12 @@ class Critics(nn.Module):
         vocabulary_size: int,
         one_hot: bool = False,
         count: int = 2,
+        hidden_layers: int = 1,
     ):
         super().__init__()
         self.members = nn.ModuleList(
-            Critic(observation_size, action_size, vocabulary_size, one_hot) for _ in range(count)
+            Critic(observation_size, action_size, vocabulary_size, one_hot, hidden_layers)
+            for _ in range(count)
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:

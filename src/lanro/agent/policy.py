@@ -12,7 +12,7 @@ import torch
 
 from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.agent.lcsac import Sizes
-from lanro.agent.networks import Actor, Instructions
+from lanro.agent.networks import Actor, Instructions, hidden_layers_of
 from lanro.agent.normaliser import ObservationNormaliser
 from lanro.env.modes import Mode
 
@@ -65,7 +65,8 @@ class PolicySnapshot:
 
     def policy(self, sizes: Sizes, one_hot: bool, deterministic: bool) -> AgentPolicy:
         """An :class:`AgentPolicy` with these weights."""
-        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot)
+        layers = hidden_layers_of(self.actor)
+        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot, layers)
         actor.load_state_dict({k: torch.from_numpy(v) for k, v in self.actor.items()})
         normaliser = ObservationNormaliser(sizes.observation)
         normaliser.load_state({k: torch.from_numpy(v) for k, v in self.normaliser.items()})

@@ -97,6 +97,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="actor, critic and temperature learning rate",
     )
     sac.add_argument("--alpha", type=positive_float, help="fixed temperature (default: auto-tuned)")
+    sac.add_argument(
+        "--hidden-layers",
+        type=positive_int,
+        default=1,
+        help="256-unit hidden layers of the actor and critics after the joint one (1: the paper's)",
+    )
     sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper (default: two)")
     sac.add_argument("--one-hot", action="store_true", help="one-hot words instead of learned embeddings")
     sac.add_argument(
@@ -177,6 +183,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         twin_critics=not args.single_critic,
         one_hot=args.one_hot,
         bc_weight=bc,
+        hidden_layers=args.hidden_layers,
     )
     if args.preset == "paper":
         config = dataclasses.replace(config, twin_critics=False, clip_target=False)
