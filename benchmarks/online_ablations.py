@@ -38,6 +38,10 @@ VARIANTS: dict[str, list[str]] = {
     "n-step-5-alpha-0.2": ["--n-step", "5", "--alpha", "0.2"],
     "n-step-3-alpha-0.05": ["--n-step", "3", "--alpha", "0.05"],
     "layers-3": ["--hidden-layers", "3"],
+    "share-fixed": ["--relabel-share", "fixed"],
+    # the authors' loop (16 episodes per worker per cycle) with 4x its updates: 80,000 env steps and
+    # 6,000 updates per epoch
+    "paper-loop-4x-updates": ["--episodes-per-worker", "16", "--updates-per-cycle", "120"],
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)

@@ -182,3 +182,14 @@ def test_one_step_sampling_is_the_plain_transition():
     for name in ("state", "next_state", "reward", "terminated", "instruction"):
         assert torch.equal(getattr(one, name), getattr(same, name))
     np.testing.assert_array_equal(one.next_state.numpy(), one.state.numpy() + 1)
+
+
+def test_the_fixed_share_draws_the_ratio_however_few_relabelled_transitions_exist():
+    replay = EpisodeReplay(100, 4, 3)
+    replay.add(episode(0, signal=6))
+    config = RelabelConfig(Strategy.FUTURE, k=2)
+    rows = replay.relabel_rows(replay.hindsight_sources(use_expert=True, use_predictions=False), config, 0)
+    fixed = HindsightSampling(config, ratio=0.25, share="fixed")
+    batch = replay.sample(400, np.random.default_rng(0), fixed, rows)
+    assert (batch.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 100  # 50 copies of each of 2
+    assert HindsightSampling(config, ratio=0.25).slots(400, len(rows)) == 2

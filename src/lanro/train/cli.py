@@ -147,6 +147,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="m-step returns of up to this many steps, cut at the episode's end (1: one-step, the paper's)",
     )
     online.add_argument(
+        "--relabel-share",
+        choices=["capped", "fixed"],
+        default="capped",
+        help="capped: never more relabelled slots than relabelled transitions; fixed: always "
+        "--relabel-ratio of a batch once any exist (the authors' trainer)",
+    )
+    online.add_argument(
         "--k",
         type=positive_int,
         default=DEFAULT_K,
@@ -272,6 +279,7 @@ ONLINE_ONLY = (
     "strategy",
     "k",
     "n_step",
+    "relabel_share",
     "hipss_gate",
     "prefill",
     "record",
@@ -290,7 +298,7 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         return
     refuse_options(given, OFFLINE_ONLY, "to --online (options of --offline)")
     if args.hindsight == "none":
-        refuse_options(given, ("strategy", "k", "relabel_ratio"), "with --hindsight none")
+        refuse_options(given, ("strategy", "k", "relabel_ratio", "relabel_share"), "with --hindsight none")
     if args.hindsight not in ("heir", "heir+hipss"):
         refuse_options(given, ("hindsight_prob",), f"with --hindsight {args.hindsight} (it gates HEIR)")
     if args.hindsight not in ("hipss", "heir+hipss"):
@@ -364,6 +372,7 @@ def new_config(
         strategy=args.strategy,
         k=args.k,
         n_step=args.n_step,
+        relabel_share=args.relabel_share,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),

@@ -69,6 +69,7 @@ class OnlineConfig:
     strategy: str = "future"
     k: int = 2
     relabel_ratio: float = 0.25
+    relabel_share: str = "capped"  # or "fixed": always relabel_ratio of a batch (the authors' trainer)
     n_step: int = 1  # m-step returns of up to this many steps (1: one-step SAC, the paper's)
     hipss_gate: float = 0.7
     prefill: tuple[str, ...] = ()
@@ -95,6 +96,8 @@ class OnlineConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
+        if self.relabel_share not in ("capped", "fixed"):
+            raise ValueError(f"--relabel-share {self.relabel_share!r}: choose capped or fixed")
         if self.workers < 0:
             raise ValueError("--workers must be 0 (roll out in the learner) or more")
         check_backend(self.backend)
@@ -173,9 +176,9 @@ def _prefill(
 def relabelled_share(hindsight: HindsightSampling | None, rows: RelabelRows, batch_size: int) -> float:
     """The share of each batch that is relabelled: the configured ratio, or less while there are fewer
     relabelled transitions to draw from (:meth:`EpisodeReplay.sample`)."""
-    if hindsight is None or not len(rows):
+    if hindsight is None:
         return 0.0
-    return min(round(batch_size * hindsight.ratio), len(rows)) / batch_size
+    return hindsight.slots(batch_size, len(rows)) / batch_size
 
 
 def _companion(
@@ -310,7 +313,9 @@ def train_online(
         state = _load(run, config, language, layout, device)
     else:
         state = _fresh_state(config, sizes, language, layout, prefill, device)
-    sampling = HindsightSampling(RelabelConfig(config.strategy, config.k), config.relabel_ratio)
+    sampling = HindsightSampling(
+        RelabelConfig(config.strategy, config.k), config.relabel_ratio, share=config.relabel_share
+    )
     per_cycle = max(config.workers, 1) * config.episodes_per_worker
     last: dict = {}
     clock = time.perf_counter()

@@ -30,6 +30,16 @@ class HindsightSampling:
     relabel: RelabelConfig = field(default_factory=RelabelConfig)
     ratio: float = 0.25
     terminate_on_success: bool = False
+    # "capped": never more relabelled slots than relabelled transitions; "fixed": always ``ratio`` of
+    # the batch once any exist, drawing them repeatedly (the authors' trainer)
+    share: str = "capped"
+
+    def slots(self, batch_size: int, rows: int) -> int:
+        """How many of a batch's ``batch_size`` slots are relabelled when ``rows`` transitions can be."""
+        if not rows:
+            return 0
+        wanted = round(batch_size * self.ratio)
+        return wanted if self.share == "fixed" else min(wanted, rows)
 
 
 @dataclass(frozen=True)
@@ -218,7 +228,7 @@ class EpisodeReplay:
             raise ValueError("the replay buffer is empty")
         relabelled = 0
         if hindsight is not None and rows is not None and len(rows):
-            relabelled = min(round(batch_size * hindsight.ratio), len(rows))
+            relabelled = hindsight.slots(batch_size, len(rows))
         starts, lengths, cumulative = self._episode_index()
         picks = rng.integers(0, cumulative[-1], size=batch_size - relabelled)
         episode = np.searchsorted(cumulative, picks, side="right")
