@@ -42,6 +42,14 @@ VARIANTS: dict[str, list[str]] = {
     # the authors' loop (16 episodes per worker per cycle) with 4x its updates: 80,000 env steps and
     # 6,000 updates per epoch
     "paper-loop-4x-updates": ["--episodes-per-worker", "16", "--updates-per-cycle", "120"],
+    "paper-loop-4x-updates-fixed": [
+        "--episodes-per-worker",
+        "16",
+        "--updates-per-cycle",
+        "120",
+        "--relabel-share",
+        "fixed",
+    ],
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
@@ -99,7 +107,12 @@ def main() -> None:
     parser.add_argument("--hindsight", default="heir")
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=["base"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
-    parser.add_argument("--epochs", type=int, default=10, help="epochs of 10,000 env steps (defaults)")
+    parser.add_argument(
+        "--epochs",
+        type=int,
+        default=10,
+        help="epochs (10,000 env steps each by default; 80,000 in the paper loop)",
+    )
     parser.add_argument("--eval-episodes", type=int, default=50)
     parser.add_argument("--out", type=Path, default=Path("ablation-runs"))
     parser.add_argument("--report", action="store_true", help="only print the report of the copied runs")
