@@ -63,6 +63,10 @@ def stored_instruction(replay: EpisodeReplay, states: np.ndarray) -> np.ndarray:
     return np.stack(found)
 
 
+def contact_episodes(replay: EpisodeReplay) -> int:
+    return sum(step >= 0 for step in replay.contact_step)
+
+
 def relabelled_rows(batch) -> slice:
     return slice(BATCH - RELABELLED, BATCH)
 
@@ -101,6 +105,11 @@ def test_relabelled_samples_reach_every_update(
         assert (batch.terminated.numpy()[rows] == 0).all()  # the online env never ends on success
         stored = stored_instruction(replay, batch.state.numpy()[rows])
         assert (stored != tokens).any(axis=1).mean() > 0.5  # mostly another goal than the one given
+    if hindsight == "hipss":  # its state, share of contacts labelled and agreement with the expert
+        row = RunDirectory.open(tmp_path / "run").metrics()[-1]
+        assert row["hipss_active"] and 0 < row["hipss_contact_share"] <= 1
+        assert row["hipss_labelled"] == round(row["hipss_contact_share"] * contact_episodes(replay))
+        assert row["hipss_expert_meaning"] > 0.6  # the trained model mostly names the touched object
     rewards = np.concatenate([b.reward.numpy()[relabelled_rows(b)] for b in batches])
     assert (rewards == np.float32(REWARD_OTHER)).any()  # steps after the signal (future, k = 2)
 

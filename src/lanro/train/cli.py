@@ -249,7 +249,9 @@ def run_online(
         if config.hindsight != "none":
             hipss["relabelled"] = f"{state.relabelled_share:.0%}"
         if state.companion is not None:
-            hipss["hipss"] = "active" if state.companion.active else "below gate"
+            status = "active" if state.companion.active else "below gate"
+            meaning = state.companion.validation.get("meaning")
+            hipss["hipss"] = status if meaning is None else f"{status} ({meaning:.2f})"
         bar.set_postfix(
             updates=state.agent.updates,
             updates_per_s=f"{rate:.1f}",

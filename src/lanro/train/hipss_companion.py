@@ -17,6 +17,7 @@ from lanro.datasets.episode import NO_STEP
 from lanro.env.language import INSTRUCTION_LENGTH, Language
 from lanro.env.layout import ObservationLayout
 from lanro.hipss.grammar import names_own_goal
+from lanro.hipss.metrics import instruction_metrics
 from lanro.hipss.model import HipssModel
 from lanro.hipss.sequences import SequenceBatcher, Sequences
 from lanro.hipss.training import HipssTrainConfig, predict, train_on_sequences
@@ -38,6 +39,8 @@ class HipssCompanion:
     validation: dict = field(default_factory=dict)
     trainings: int = 0
     own_goal: int = 0  # predictions of the last labelling that named the episode's own goal
+    contact_share: float = 0.0  # of the wrong-object contacts, the share the last labelling labelled
+    expert_meaning: float | None = None  # the last labelling against the expert's words, where recorded
 
     def _batcher(self, replay: EpisodeReplay) -> SequenceBatcher:
         return SequenceBatcher(arrays=(replay.state, replay.next_state, np.asarray(replay.starts)))
@@ -99,4 +102,10 @@ class HipssCompanion:
         own = names_own_goal(self.language, tokens, goals)
         replay.set_predictions(chosen, [None if o else words for o, words in zip(own, tokens, strict=True)])
         self.own_goal = int(own.sum())
+        self.contact_share = (len(chosen) - self.own_goal) / len(chosen)
+        said = [i for i, p in enumerate(chosen) if replay.expert_step[p] == replay.contact_step[p]]
+        self.expert_meaning = None
+        if said:
+            expert = np.stack([replay.expert_tokens[chosen[i]] for i in said])
+            self.expert_meaning = instruction_metrics(tokens[said], expert, self.language)["meaning"]
         return len(chosen) - self.own_goal

@@ -115,16 +115,18 @@ class OnlineConfig:
         return self.hindsight in ("hipss", "heir+hipss")
 
     def env_kwargs(self) -> dict:
-        """Keyword arguments of the training environment."""
+        """Keyword arguments of the training environment. A HIPSS run without HEIR records every expert
+        signal, only to measure HIPSS's labels against the expert's words; relabelling never reads it."""
+        recorded = self.hindsight_prob if self.uses_expert else (1.0 if self.uses_hipss else 0.0)
         return {
             "mode": Mode.parse(self.mode).value,
             "num_objects": self.num_objects,
-            "hindsight_prob": self.hindsight_prob if self.uses_expert else 0.0,
+            "hindsight_prob": recorded,
         }
 
     def environment(self) -> Environment:
         """The environment the run's episodes are recorded in (for ``--record`` and ``--prefill``)."""
-        env_id = paper_env_id(Mode.parse(self.mode), hindsight=self.uses_expert)
+        env_id = paper_env_id(Mode.parse(self.mode), hindsight=self.env_kwargs()["hindsight_prob"] > 0)
         return Environment.build(env_id, self.env_kwargs(), self.mode, self.num_objects)
 
     def as_dict(self) -> dict:
@@ -372,6 +374,8 @@ def train_online(
                     "hipss_meaning": state.companion.validation.get("meaning"),
                     "hipss_labelled": labelled,
                     "hipss_own_goal": state.companion.own_goal,
+                    "hipss_contact_share": state.companion.contact_share,
+                    "hipss_expert_meaning": state.companion.expert_meaning,
                 }
             eval_jobs = list(enumerate(evaluation_seeds(config.eval_episodes, state.epoch)))
             evaluation = workers.run(
