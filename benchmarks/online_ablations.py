@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from paper_experiment import run_cell
+from results_files import RESULTS as ALL_RESULTS
+from results_files import keep
 
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "ablations"
+RESULTS = ALL_RESULTS / "ablations"
 # each variant: the options it adds to the defaults of lanro-train --online
 VARIANTS: dict[str, list[str]] = {
     "base": [],
@@ -53,16 +54,6 @@ VARIANTS: dict[str, list[str]] = {
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
-
-
-def copy_small_files(run: Path, name: str) -> Path:
-    """Copy the run's config and metrics into the repository's results."""
-    target = RESULTS / name
-    target.mkdir(parents=True, exist_ok=True)
-    for file in ("config.json", "metrics.jsonl"):
-        if (run / file).is_file():
-            shutil.copy2(run / file, target / file)
-    return target
 
 
 def success_at(rows: list[dict], budget: int) -> float | None:
@@ -139,7 +130,7 @@ def main() -> None:
                 ]
                 started = time.perf_counter()
                 status = run_cell(args.out / name, cell, args.epochs, "epoch")
-                copy_small_files(args.out / name, name)
+                keep(args.out / name, RESULTS / name)
                 print(f"{name}: {status} ({time.perf_counter() - started:.0f} s)", flush=True)
     report()
 

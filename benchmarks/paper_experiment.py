@@ -9,7 +9,13 @@ offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPS
 cycles x workers x 2 episodes x 50 steps); the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
 4.0 M (ColorShape) with 16 workers. Finished cells are skipped and interrupted ones resumed, so the
 command can be rerun after a stop. At the end it prints the markdown tables and writes
-``<out>/online.png`` and ``<out>/offline.png``.
+``<out>/online.png`` and ``<out>/offline.png``. Every finished cell's ``config.json`` and
+``metrics.jsonl`` are also kept in ``docs/results/paper/`` (``--results`` elsewhere), and
+
+    .venv/bin/python benchmarks/paper_experiment.py --report
+
+prints the tables and writes the figures from those files alone, so they regenerate from the
+repository.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from lanro.datasets.reader import LanroDataset
 from lanro.eval.compare import group, load_curve, markdown_table, plot
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
+from results_files import RESULTS, keep, kept
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
 MODES = ("default", "color", "shape", "colorshape")
@@ -86,6 +93,7 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                 ]
                 started = time.perf_counter()
                 status = run_cell(out, cell, epochs, "epoch")
+                keep(out, args.results / "online" / out.name)
                 print(
                     f"online {mode:<10} {method:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"
@@ -171,6 +179,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                 ]
                 started = time.perf_counter()
                 status = run_cell(out, cell, args.offline_steps, "updates")
+                keep(out, args.results / "offline" / out.name)
                 print(
                     f"offline {mode:<10} {name:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"
@@ -208,6 +217,15 @@ def main() -> None:
     parser.add_argument("--skip-offline", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("paper-runs"))
     parser.add_argument(
+        "--results",
+        type=Path,
+        default=RESULTS / "paper",
+        help="where the small files of finished cells are kept",
+    )
+    parser.add_argument(
+        "--report", action="store_true", help="only print the tables and write the figures from --results"
+    )
+    parser.add_argument(
         "--preset",
         choices=["small"],
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20",
@@ -217,6 +235,15 @@ def main() -> None:
         for name, value in SMALL.items():
             if getattr(args, name) == parser.get_default(name):
                 setattr(args, name, value)
+    if args.report:
+        for kind, title in (
+            ("online", "online (the paper's setting)"),
+            ("offline", "offline: raw vs HEIR vs HIPSS"),
+        ):
+            runs = kept(args.results / kind)
+            if runs:
+                report(runs, args.results / f"{kind}.png", title)
+        return
     started = time.perf_counter()
     if not args.skip_online:
         report(online_grid(args), args.out / "online.png", "online (the paper's setting)")
