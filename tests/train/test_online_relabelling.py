@@ -4,12 +4,15 @@ terminated as the relabelling core says; with ``--hindsight none`` no batch hold
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lanro.agent.lcsac import LcsacAgent
+from lanro.datasets.reader import LanroDataset
 from lanro.hipss.checkpoint import load_checkpoint
-from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER
+from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER, kept_by_gate
 from lanro.runtime.run_dir import RunDirectory
 from lanro.train import online
 from lanro.train.hipss_companion import HipssCompanion
@@ -120,3 +123,21 @@ def test_without_hindsight_no_batch_is_relabelled(noisy_default, tmp_path, monke
         states = batch.state.numpy()
         np.testing.assert_array_equal(batch.instruction.numpy(), stored_instruction(replay, states))
         assert not np.isclose(batch.reward.numpy(), REWARD_OTHER).any()
+
+
+@pytest.mark.parametrize("hindsight_prob", [0.25, 1.0])
+def test_a_prefill_recorded_with_every_signal_reaches_heir_at_the_runs_rate(noisy_default, hindsight_prob):
+    dataset = LanroDataset(noisy_default)
+    assert dataset.environment.env_kwargs["hindsight_prob"] == 1.0  # every signal recorded
+    config = dataclasses.replace(small("heir", str(noisy_default)), hindsight_prob=hindsight_prob)
+    replay = EpisodeReplay(20_000, dataset.shapes.state, 3)
+    agent = LcsacAgent(online.Sizes(dataset.shapes.state, 3, len(dataset.vocabulary)), config.sac)
+    online._prefill(replay, agent, config, [dataset])
+    signals = [i for i in range(dataset.num_episodes) if dataset.episodes["hindsight_step"][i] >= 0]
+    kept = sum(step >= 0 for step in replay.expert_step)
+    assert kept == sum(kept_by_gate(config.seed, i, hindsight_prob) for i in signals)
+    if hindsight_prob < 1:
+        assert 0.1 * len(signals) < kept < 0.45 * len(signals)  # about a quarter, not all
+    else:
+        assert kept == len(signals)
+    assert replay.num_episodes == dataset.num_episodes  # the episodes themselves all stay

@@ -14,6 +14,7 @@ time, at most ``relabel_ratio`` of each batch.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -25,6 +26,7 @@ import torch
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.datasets import schema as s
+from lanro.datasets.episode import NO_STEP
 from lanro.datasets.provenance import Environment, check_matches, dataset_metadata
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
@@ -35,7 +37,7 @@ from lanro.env.registration import paper_env_id
 from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.hipss.training import HipssTrainConfig
-from lanro.relabel.core import RelabelConfig, Strategy
+from lanro.relabel.core import RelabelConfig, Strategy, kept_by_gate
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
@@ -167,12 +169,25 @@ def _prefill(
     added = 0
     for dataset in opened or [LanroDataset(path) for path in config.prefill]:
         check_prefill(dataset, config)
+        keep = prefill_gate(dataset, config)
         for index in np.flatnonzero(dataset.episodes["method"] == s.ORIGINAL):
             record = dataset.episode(int(index))
+            if record.hindsight_step != NO_STEP and not kept_by_gate(config.seed, int(index), keep):
+                record = dataclasses.replace(record, hindsight=np.zeros_like(record.hindsight))
             replay.add(record)
             agent.normaliser.update(record.states)
             added += 1
     return added
+
+
+def prefill_gate(dataset: LanroDataset, config: OnlineConfig) -> float:
+    """The share of a prefill dataset's expert signals the run keeps, so that they reach it at the run's
+    own rate: a dataset recorded with every signal (``hindsight_prob`` 1) gives a HEIR run at the paper's
+    0.25 a quarter of them, not all (docs/training.md)."""
+    if not config.uses_expert:
+        return 1.0  # not read for relabelling
+    recorded = float(dataset.environment.env_kwargs.get("hindsight_prob", 0.0))
+    return 1.0 if recorded <= config.hindsight_prob else config.hindsight_prob / recorded
 
 
 def relabelled_share(hindsight: HindsightSampling | None, rows: RelabelRows, batch_size: int) -> float:
