@@ -24,6 +24,9 @@ from lanro.hipss.training import HipssTrainConfig, predict, train_on_sequences
 from lanro.train.replay import EpisodeReplay
 
 MIN_TRAIN_EPISODES = 40
+# the gate is judged on at least this many held-out episodes: on 5, a model at the 0.7 gate scores
+# anywhere from 0.3 to 1.0 (95 % interval); on 20, from 0.48 to 0.85
+MIN_GATE_EPISODES = 20
 
 
 @dataclass
@@ -62,7 +65,9 @@ class HipssCompanion:
         return Sequences(np.array(positions), np.array(ends), np.stack(targets)), np.array(ids)
 
     def train(self, replay: EpisodeReplay) -> bool:
-        """Train on the buffer's successes (if enough); returns whether the model is active."""
+        """Train on the buffer's successes (if enough); returns whether the model is active. It becomes
+        active once its held-out meaning accuracy passes the gate on at least ``MIN_GATE_EPISODES``
+        held-out episodes."""
         sequences, ids = self.successes(replay)
         held_out = ids % 5 == 0
         if len(sequences) < MIN_TRAIN_EPISODES or held_out.sum() < 5:
@@ -79,7 +84,8 @@ class HipssCompanion:
         )
         self.trainings += 1
         self.model, self.validation = trained.model, trained.validation
-        self.active = self.active or trained.validation["meaning"] >= self.gate
+        judged = trained.validation_episodes >= MIN_GATE_EPISODES
+        self.active = self.active or (judged and trained.validation["meaning"] >= self.gate)
         return self.active
 
     def label(self, replay: EpisodeReplay, positions: list[int] | None = None) -> int:
