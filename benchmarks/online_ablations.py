@@ -43,6 +43,14 @@ VARIANTS: dict[str, list[str]] = {
     # the authors' loop (16 episodes per worker per cycle) with 4x its updates: 80,000 env steps and
     # 6,000 updates per epoch
     "paper-loop-4x-updates": ["--episodes-per-worker", "16", "--updates-per-cycle", "120"],
+    "paper-loop-8x-updates-batch-512": [
+        "--episodes-per-worker",
+        "16",
+        "--updates-per-cycle",
+        "240",
+        "--batch-size",
+        "512",
+    ],
     "paper-loop-4x-updates-fixed": [
         "--episodes-per-worker",
         "16",
