@@ -149,9 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--relabel-share",
         choices=["capped", "fixed"],
-        default="capped",
-        help="capped: never more relabelled slots than relabelled transitions; fixed: always "
-        "--relabel-ratio of a batch once any exist (the authors' trainer)",
+        help="capped (the default): never more relabelled slots than relabelled transitions; fixed "
+        "(the default with --preset paper): always --relabel-ratio of a batch once any exist, as the "
+        "authors' trainer",
     )
     online.add_argument(
         "--k",
@@ -374,7 +374,7 @@ def new_config(
         strategy=args.strategy,
         k=args.k,
         n_step=args.n_step,
-        relabel_share=args.relabel_share,
+        relabel_share=args.relabel_share or ("fixed" if args.preset == "paper" else "capped"),
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),
