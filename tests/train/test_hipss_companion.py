@@ -23,7 +23,7 @@ def test_the_gate_needs_enough_held_out_episodes(noisy_default):
     few, many = replay_of(dataset, 90), replay_of(dataset, 240)
     for replay, judged in ((few, False), (many, True)):
         companion = HipssCompanion(dataset.language(), dataset.layout(), gate=0.0)  # any accuracy passes
-        sequences, ids = companion.successes(replay)
+        _, ids = companion.successes(replay)
         held_out = int((ids % 5 == 0).sum())
         assert (held_out >= MIN_GATE_EPISODES) == judged
         active = companion.train(replay)
