@@ -5,11 +5,17 @@ calls back into Python clear an exception it did not expect (an optional import 
 initialisation, an attribute lookup), and a ``KeyboardInterrupt`` raised there is lost: the command
 would run on as if nothing had been pressed. So the handler also records the signal, and
 :func:`check_stop` (called at every progress step of a long loop) raises it again.
+
+Where the interrupt lands in code whose exceptions cannot propagate (a weakref callback inside the
+import machinery, a ``__del__``), CPython prints it as "Exception ignored in ..." with a traceback.
+That stop is not lost either (it was recorded), so while the command runs such reports of its own
+stop are not printed; every other unraisable exception is reported as usual.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -53,9 +59,18 @@ def stop_on_signals() -> Iterator[None]:
         if signal.getsignal(signum) is not signal.SIG_IGN or signum == signal.SIGTERM:
             previous[signum] = signal.signal(signum, handler)
     mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+    default_hook = sys.unraisablehook
+
+    def quiet_about_the_stop(report: sys.UnraisableHookArgs) -> None:
+        if handler.received is not None and isinstance(report.exc_value, KeyboardInterrupt):
+            return  # the recorded stop; check_stop raises it at the next step
+        default_hook(report)
+
+    sys.unraisablehook = quiet_about_the_stop
     try:
         yield
     finally:
+        sys.unraisablehook = default_hook
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         for signum, old in previous.items():
             signal.signal(signum, old)

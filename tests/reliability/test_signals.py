@@ -197,6 +197,46 @@ def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, 
     assert signal.getsignal(signal.SIGTERM) is not None and check_stop() is None  # handlers restored
 
 
+def test_an_interrupt_inside_a_finaliser_is_not_reported_and_still_stops(capsys):
+    """Ctrl-C landing where exceptions cannot propagate (a ``__del__``, a weakref callback of the import
+    machinery) prints no "Exception ignored" traceback; the command stops at its next step, and other
+    unraisable exceptions are still reported."""
+    steps = []
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    class Interrupted:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)  # the handler runs here, inside the finaliser
+
+    class Broken:
+        def __del__(self):
+            raise ValueError("a finaliser's own error")
+
+    def body() -> int:
+        bar = progress_bar(10, "step", "work")
+        for step in range(10):
+            if step == 2:
+                Broken()
+            if step == 3:
+                Interrupted()
+            bar.update(1)
+            steps.append(step)
+        return 0
+
+    reported = []
+    hook, sys.unraisablehook = sys.unraisablehook, lambda report: reported.append(report.exc_value)
+    try:
+        assert run_command("lanro-test", body, on_interrupt=lambda: "nothing was written") == 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = hook
+    assert steps == [0, 1, 2]
+    assert [type(error) for error in reported] == [ValueError]  # the finaliser's own error, not the stop
+    err = capsys.readouterr().err
+    assert "KeyboardInterrupt" not in err and "nothing was written" in err
+
+
 @pytest.mark.parametrize("command", ["collect", "train"])
 def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path):
     """A terminal's Ctrl-C reaches every process of the group: the workers stay silent and are stopped,
