@@ -238,7 +238,7 @@ class EpisodeReplay:
         instruction = self.instruction[index]
         ends = starts[episode] + lengths[episode]
         reward, last, terminated, discount = self._returns(
-            index, ends, n_step, gamma, lambda k, frames: (self.reward[frames], self.terminated[frames] > 0)
+            index, ends, n_step, gamma, lambda frames: (self.reward[frames], self.terminated[frames] > 0)
         )
         if relabelled:
             chosen = rng.integers(0, len(rows), size=relabelled)
@@ -246,7 +246,7 @@ class EpisodeReplay:
             first = starts[rows.positions[chosen]]
             frames = first + at
 
-            def relabelled_outcome(k: int, frames_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            def relabelled_outcome(frames_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 outcome = relabel_outcome(
                     frames_k - first, signal, hindsight.relabel, hindsight.terminate_on_success
                 )
@@ -279,11 +279,11 @@ class EpisodeReplay:
         ends: np.ndarray,
         n_step: int,
         gamma: float,
-        outcome: Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]],
+        outcome: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Up-to-``n_step`` returns from the frames ``first`` (each episode ending before ``ends``):
         the discounted reward sums, the last frame used, whether it was a true termination, and
-        gamma^m. ``outcome(k, frames)`` gives the rewards and terminations of the k-th steps."""
+        gamma^m. ``outcome(frames)`` gives the rewards and terminations at those frames."""
         total = np.zeros(len(first), dtype=np.float32)
         scale = np.ones(len(first), dtype=np.float32)
         last, done = first.copy(), np.zeros(len(first), dtype=bool)
@@ -291,7 +291,7 @@ class EpisodeReplay:
         for k in range(n_step):
             frames = np.minimum(first + k, ends - 1)
             valid = alive & (first + k < ends)
-            rewards, terminations = outcome(k, frames)
+            rewards, terminations = outcome(frames)
             total += np.where(valid, scale * rewards, 0.0).astype(np.float32)
             last = np.where(valid, frames, last)
             done = np.where(valid, terminations, done)
