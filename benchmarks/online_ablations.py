@@ -60,6 +60,26 @@ VARIANTS: dict[str, list[str]] = {
         "fixed",
     ],
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
+    "paper-loop-4x-updates-fixed-alpha-0.05": [
+        "--episodes-per-worker",
+        "16",
+        "--updates-per-cycle",
+        "120",
+        "--relabel-share",
+        "fixed",
+        "--alpha",
+        "0.05",
+    ],
+    "paper-loop-4x-updates-fixed-held": [
+        "--episodes-per-worker",
+        "16",
+        "--updates-per-cycle",
+        "120",
+        "--relabel-share",
+        "fixed",
+        "--relabel-reward",
+        "held",
+    ],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

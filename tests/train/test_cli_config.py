@@ -28,3 +28,8 @@ def test_the_paper_preset_is_the_authors_loop_with_the_fixed_share():
 def test_an_explicit_share_wins_over_the_preset(share):
     assert resolved("--preset", "paper", "--relabel-share", share).relabel_share == share
     assert resolved("--relabel-share", share).relabel_share == share
+
+
+def test_the_relabel_reward_rule_is_the_papers_unless_asked():
+    assert resolved().relabel_reward == "signal"
+    assert resolved("--relabel-reward", "held").sampling().reward == "held"

@@ -1,5 +1,7 @@
 """The episode replay buffer: eviction, uniform sampling, relabelling on copies at sampling time."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -112,16 +114,33 @@ def test_predictions_fill_in_where_the_expert_said_nothing():
 def test_save_and_load_round_trip(tmp_path):
     replay = EpisodeReplay(25, 4, 3)
     for value in range(3):
-        replay.add(episode(value, signal=2))
+        record = episode(value, signal=2)
+        record.achieved_objects = np.arange(10, dtype=np.uint8) % 4
+        record.wrong_objects = np.where(record.wrong_contact, 1, -1).astype(np.int8)
+        replay.add(record)
     save_replay(replay, tmp_path / "replay")
     loaded = load_replay(tmp_path / "replay")
     assert loaded.starts == replay.starts and loaded.episode_ids == replay.episode_ids
+    assert loaded.contact_object == replay.contact_object == [1, 1]
+    np.testing.assert_array_equal(loaded.achieved, replay.achieved)
     a = replay.sample(50, np.random.default_rng(3))
     b = loaded.sample(50, np.random.default_rng(3))
     np.testing.assert_array_equal(a.state.numpy(), b.state.numpy())
     loaded.add(episode(9))
     replay.add(episode(9))
     assert loaded.starts == replay.starts
+
+
+def test_a_replay_saved_before_the_achieved_objects_loads_without_them(tmp_path):
+    replay = EpisodeReplay(25, 4, 3)
+    replay.add(episode(0, signal=2))
+    save_replay(replay, tmp_path / "replay")
+    (tmp_path / "replay" / "achieved.npy").unlink()
+    index = json.loads((tmp_path / "replay" / "episodes.json").read_text())
+    del index["contact_object"]
+    (tmp_path / "replay" / "episodes.json").write_text(json.dumps(index))
+    loaded = load_replay(tmp_path / "replay")
+    assert loaded.contact_object == [-1] and not loaded.achieved.any()
 
 
 def test_n_step_returns_sum_discounted_rewards_within_the_episode():

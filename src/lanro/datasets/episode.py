@@ -38,6 +38,11 @@ class EpisodeRecord:
     method: str = "original"
     source_episode: int = NO_STEP
     source_steps: np.ndarray | None = None  # (T,) int64
+    # Per frame, from the environment's info (rollouts only; datasets do not store them): the objects
+    # whose instruction holds (bit i: object i touched while the scene is undisturbed) and the wrong
+    # object touched (its index, -1 for none). Hindsight relabelling online rewards with them.
+    achieved_objects: np.ndarray | None = None  # (T,) uint8 bit mask
+    wrong_objects: np.ndarray | None = None  # (T,) int8
 
     @property
     def length(self) -> int:
@@ -54,6 +59,15 @@ class EpisodeRecord:
         """Step of the expert signal, or ``NO_STEP``."""
         steps = np.flatnonzero(self.hindsight)
         return int(steps[0]) if len(steps) else NO_STEP
+
+    @property
+    def wrong_contact_object(self) -> int:
+        """The object touched at :attr:`wrong_contact_step` (the one a hindsight instruction names), or
+        ``NO_STEP`` when there was no wrong contact or the record does not carry the objects."""
+        step = self.wrong_contact_step
+        if step == NO_STEP or self.wrong_objects is None:
+            return NO_STEP
+        return int(self.wrong_objects[step])
 
     @property
     def wrong_contact_step(self) -> int:

@@ -32,7 +32,10 @@ class LanroEnv(gym.Env):
     Action: end-effector displacement in [-1, 1]^3 (4 cm per unit). Reward 0 on success, else -1.
     Episodes are truncated after ``max_episode_steps`` (50); success ends an episode only with
     ``terminate_on_success``. With ``hindsight_prob > 0`` a drawn fraction of episodes reports the
-    expert's hindsight instruction in ``info`` on the first wrong-object contact.
+    expert's hindsight instruction in ``info`` on the first wrong-object contact. Every step's ``info``
+    also names the wrong object touched (``wrong_object``, its index in observation order, -1 for none)
+    and the objects whose instruction holds at that step (``achieved_objects``: touched while the objects
+    moved less than 2.5 cm in total), which hindsight relabelling rewards exactly.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -119,10 +122,16 @@ class LanroEnv(gym.Env):
         self.sim.step()
         obs = self._observe()
         touched = self.task.touched(self._finger_contacts())
-        success = self.task.is_success(touched, self._positions)
+        achieved = self.task.achieved(touched, self._positions)
+        success = self.task.episode.goal_index in achieved
         wrong = None if success else self.task.wrong_object(touched)
         self._steps += 1
-        info: dict[str, Any] = {"is_success": success, "wrong_object_contact": wrong is not None}
+        info: dict[str, Any] = {
+            "is_success": success,
+            "wrong_object_contact": wrong is not None,
+            "wrong_object": -1 if wrong is None else wrong,
+            "achieved_objects": tuple(achieved),
+        }
         if wrong is not None and self.task.episode.hindsight_armed and not self._hindsight_given:
             self._hindsight_given = True
             sentence = self.task.hindsight_sentence(wrong)

@@ -150,10 +150,15 @@ class NLReachTask:
         """Indices (observation order) of the objects a finger touches."""
         return [i for i, body in enumerate(self.bodies) if body in finger_bodies]
 
+    def achieved(self, touched: list[int], positions: np.ndarray) -> list[int]:
+        """Indices of the objects whose instruction holds now: a finger touches the object and the objects
+        moved less than 2.5 cm in total (the goals a hindsight instruction could name at this step)."""
+        return touched if self.displacement(positions) < SUCCESS_DISPLACEMENT else []
+
     def is_success(self, touched: list[int], positions: np.ndarray) -> bool:
         """A finger touches the goal object and the objects moved less than 2.5 cm in total."""
         assert self.episode is not None
-        return self.episode.goal_index in touched and self.displacement(positions) < SUCCESS_DISPLACEMENT
+        return self.episode.goal_index in self.achieved(touched, positions)
 
     def wrong_object(self, touched: list[int]) -> int | None:
         """The first non-goal object a finger touches, if any."""

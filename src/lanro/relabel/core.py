@@ -143,11 +143,18 @@ class Outcome:
 
 
 def relabel_outcome(
-    steps: np.ndarray, signal_steps: np.ndarray | int, config: RelabelConfig, terminate_on_success: bool
+    steps: np.ndarray,
+    signal_steps: np.ndarray | int,
+    config: RelabelConfig,
+    terminate_on_success: bool,
+    holds: np.ndarray | None = None,
 ) -> Outcome:
     """Rewards, termination and success of relabelled transitions at ``steps`` whose goal was achieved
-    at ``signal_steps`` (one per transition, or one for all)."""
+    at ``signal_steps`` (one per transition, or one for all); ``holds`` marks further transitions at
+    which the relabelled goal is achieved too (the online ``held`` reward rule)."""
     achieved = np.asarray(steps) == np.asarray(signal_steps)
+    if holds is not None:
+        achieved = achieved | np.asarray(holds, dtype=bool)
     return Outcome(
         rewards=np.where(achieved, config.reward_achieved, config.reward_other).astype(np.float32),
         terminated=achieved & bool(terminate_on_success),

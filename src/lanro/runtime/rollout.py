@@ -26,6 +26,8 @@ def rollout(env: LanroEnv, policy: Policy, seed: int, camera: str | None = None)
     rewards = np.empty(steps, dtype=np.float32)
     flags = np.zeros((5, steps), dtype=bool)  # terminated, truncated, success, wrong contact, hindsight
     hindsight_tokens = np.zeros((steps, INSTRUCTION_LENGTH), dtype=np.int64)
+    achieved = np.zeros(steps, dtype=np.uint8)
+    wrong_objects = np.full(steps, -1, dtype=np.int8)
     frames = [] if camera else None
     hindsight_sentence = ""
     states[0] = obs["observation"]
@@ -37,6 +39,8 @@ def rollout(env: LanroEnv, policy: Policy, seed: int, camera: str | None = None)
         obs, reward, terminated, truncated, info = env.step(action)
         actions[t], rewards[t], states[t + 1] = action, reward, obs["observation"]
         flags[:4, t] = terminated, truncated, info["is_success"], info["wrong_object_contact"]
+        achieved[t] = sum(1 << index for index in info["achieved_objects"])
+        wrong_objects[t] = info["wrong_object"]
         if "hindsight_instruction" in info:
             flags[4, t] = True
             hindsight_tokens[t] = info["hindsight_instruction_tokens"]
@@ -60,4 +64,6 @@ def rollout(env: LanroEnv, policy: Policy, seed: int, camera: str | None = None)
         hindsight_tokens=hindsight_tokens[:t],
         hindsight_instruction=hindsight_sentence,
         images={camera: np.stack(frames)} if frames else {},
+        achieved_objects=achieved[:t].copy(),
+        wrong_objects=wrong_objects[:t].copy(),
     )

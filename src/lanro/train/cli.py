@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
         "authors' trainer",
     )
     online.add_argument(
+        "--relabel-reward",
+        choices=["signal", "held"],
+        default="signal",
+        help="signal (the paper's): a relabelled goal is rewarded at the signal step only; held: also at "
+        "every step where the named object is still touched and the scene undisturbed",
+    )
+    online.add_argument(
         "--k",
         type=positive_int,
         default=DEFAULT_K,
@@ -282,6 +289,7 @@ ONLINE_ONLY = (
     "k",
     "n_step",
     "relabel_share",
+    "relabel_reward",
     "hipss_gate",
     "prefill",
     "record",
@@ -300,7 +308,11 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         return
     refuse_options(given, OFFLINE_ONLY, "to --online (options of --offline)")
     if args.hindsight == "none":
-        refuse_options(given, ("strategy", "k", "relabel_ratio", "relabel_share"), "with --hindsight none")
+        refuse_options(
+            given,
+            ("strategy", "k", "relabel_ratio", "relabel_share", "relabel_reward"),
+            "with --hindsight none",
+        )
     if args.hindsight not in ("heir", "heir+hipss"):
         refuse_options(given, ("hindsight_prob",), f"with --hindsight {args.hindsight} (it gates HEIR)")
     if args.hindsight not in ("hipss", "heir+hipss"):
@@ -375,6 +387,7 @@ def new_config(
         k=args.k,
         n_step=args.n_step,
         relabel_share=args.relabel_share or ("fixed" if args.preset == "paper" else "capped"),
+        relabel_reward=args.relabel_reward,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
         prefill=tuple(str(path) for path in paths),

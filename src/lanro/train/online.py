@@ -72,6 +72,7 @@ class OnlineConfig:
     k: int = 2
     relabel_ratio: float = 0.25
     relabel_share: str = "capped"  # or "fixed": always relabel_ratio of a batch (the authors' trainer)
+    relabel_reward: str = "signal"  # or "held": also reward the steps where the relabelled goal holds
     n_step: int = 1  # m-step returns of up to this many steps (1: one-step SAC, the paper's)
     hipss_gate: float = 0.7
     prefill: tuple[str, ...] = ()
@@ -98,13 +99,21 @@ class OnlineConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
-        if self.relabel_share not in ("capped", "fixed"):
-            raise ValueError(f"--relabel-share {self.relabel_share!r}: choose capped or fixed")
+        self.sampling()  # refuses an unknown share or reward rule
         if self.workers < 0:
             raise ValueError("--workers must be 0 (roll out in the learner) or more")
         check_backend(self.backend)
         if self.backend == "ray" and self.workers < 1:
             raise ValueError("--backend ray needs --workers 1 or more (the Ray actors)")
+
+    def sampling(self) -> HindsightSampling:
+        """How relabelled transitions enter this run's batches."""
+        return HindsightSampling(
+            RelabelConfig(self.strategy, self.k),
+            self.relabel_ratio,
+            share=self.relabel_share,
+            reward=self.relabel_reward,
+        )
 
     @property
     def uses_expert(self) -> bool:
@@ -330,9 +339,7 @@ def train_online(
         state = _load(run, config, language, layout, device)
     else:
         state = _fresh_state(config, sizes, language, layout, prefill, device)
-    sampling = HindsightSampling(
-        RelabelConfig(config.strategy, config.k), config.relabel_ratio, share=config.relabel_share
-    )
+    sampling = config.sampling()
     per_cycle = max(config.workers, 1) * config.episodes_per_worker
     last: dict = {}
     clock = time.perf_counter()

@@ -20,6 +20,10 @@ from lanro.datasets.episode import NO_STEP, EpisodeRecord
 from lanro.env.language import INSTRUCTION_LENGTH
 from lanro.relabel.core import STEPS_STREAM, RelabelConfig, episode_rng, relabel_outcome, select_steps
 
+SHARES = ("capped", "fixed")
+REWARD_RULES = ("signal", "held")
+NO_OBJECT = -1
+
 
 @dataclass(frozen=True)
 class HindsightSampling:
@@ -33,6 +37,16 @@ class HindsightSampling:
     # "capped": never more relabelled slots than relabelled transitions; "fixed": always ``ratio`` of
     # the batch once any exist, drawing them repeatedly (the authors' trainer)
     share: str = "capped"
+    # "signal": the relabelled goal is achieved at the signal step only (the paper); "held": also at
+    # every other step where the named object is touched and the scene undisturbed (the environment's
+    # own reward for that goal), where the episode's record says so
+    reward: str = "signal"
+
+    def __post_init__(self) -> None:
+        if self.share not in SHARES:
+            raise ValueError(f"--relabel-share {self.share!r}: choose {' or '.join(SHARES)}")
+        if self.reward not in REWARD_RULES:
+            raise ValueError(f"--relabel-reward {self.reward!r}: choose {' or '.join(REWARD_RULES)}")
 
     def slots(self, batch_size: int, rows: int) -> int:
         """How many of a batch's ``batch_size`` slots are relabelled when ``rows`` transitions can be."""
@@ -52,6 +66,7 @@ class RelabelRows:
     positions: np.ndarray  # (R,) the episode's position in the replay
     steps: np.ndarray  # (R,) the relabelled step
     signal_steps: np.ndarray  # (R,) the step that achieved the hindsight goal
+    objects: np.ndarray  # (R,) the object the hindsight goal names (the one touched then), -1 unknown
     tokens: np.ndarray  # (R, L) the hindsight instruction
     sources: int  # episodes the rows come from
 
@@ -79,12 +94,14 @@ class EpisodeReplay:
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.instruction = np.zeros((capacity, instruction_length), dtype=np.int64)
         self.success = np.zeros(capacity, dtype=bool)
+        self.achieved = np.zeros(capacity, dtype=np.uint8)  # per frame: the goals that hold (bit mask)
         # Per live episode, in insertion order.
         self.starts: list[int] = []
         self.lengths: list[int] = []
         self.expert_step: list[int] = []
         self.expert_tokens: list[np.ndarray] = []
         self.contact_step: list[int] = []
+        self.contact_object: list[int] = []
         self.predicted_tokens: list[np.ndarray | None] = []
         self.episode_ids: list[int] = []
         self._cursor = 0
@@ -117,6 +134,7 @@ class EpisodeReplay:
         self.terminated[start:stop] = record.terminated
         self.instruction[start:stop] = record.instruction_tokens
         self.success[start:stop] = record.success
+        self.achieved[start:stop] = 0 if record.achieved_objects is None else record.achieved_objects
         step = record.hindsight_step
         self.starts.append(start)
         self.lengths.append(n)
@@ -127,6 +145,7 @@ class EpisodeReplay:
             else np.zeros(INSTRUCTION_LENGTH, np.int64)
         )
         self.contact_step.append(record.wrong_contact_step)
+        self.contact_object.append(record.wrong_contact_object)
         self.predicted_tokens.append(None)
         self.episode_ids.append(self._next_id)
         self._next_id += 1
@@ -158,6 +177,7 @@ class EpisodeReplay:
             "expert_step",
             "expert_tokens",
             "contact_step",
+            "contact_object",
             "predicted_tokens",
             "episode_ids",
         ):
@@ -194,17 +214,20 @@ class EpisodeReplay:
         """The relabelled transitions of ``sources`` (:meth:`hindsight_sources`) under ``relabel``, the
         same steps the dataset relabeller chooses (docs/relabelling.md)."""
         positions, signal_steps, tokens = sources
-        rows: list[tuple[int, int, int, int]] = []
+        rows: list[tuple[int, int, int, int, int]] = []
         for source, (position, signal) in enumerate(zip(positions, signal_steps, strict=True)):
             rng = episode_rng(seed, self.episode_ids[position], STEPS_STREAM)
             chosen = select_steps(relabel.strategy, int(signal), self.lengths[position], relabel.k, rng)
-            rows.extend((int(position), int(step), int(signal), source) for step in chosen)
-        table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+            # the expert's step and the first wrong contact are the same step, so both name its object
+            named = self.contact_object[position] if signal == self.contact_step[position] else NO_OBJECT
+            rows.extend((int(position), int(step), int(signal), named, source) for step in chosen)
+        table = np.array(rows, dtype=np.int64).reshape(-1, 5)
         return RelabelRows(
             positions=table[:, 0],
             steps=table[:, 1],
             signal_steps=table[:, 2],
-            tokens=tokens[table[:, 3]] if len(table) else np.zeros((0, self.instruction.shape[1]), np.int64),
+            objects=table[:, 3],
+            tokens=tokens[table[:, 4]] if len(table) else np.zeros((0, self.instruction.shape[1]), np.int64),
             sources=len(positions),
         )
 
@@ -243,12 +266,17 @@ class EpisodeReplay:
         if relabelled:
             chosen = rng.integers(0, len(rows), size=relabelled)
             at, signal = rows.steps[chosen], rows.signal_steps[chosen]
+            named = rows.objects[chosen]
             first = starts[rows.positions[chosen]]
             frames = first + at
 
             def relabelled_outcome(frames_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                holds = None
+                if hindsight.reward == "held":
+                    bits = self.achieved[frames_k].astype(np.int64) >> np.maximum(named, 0)
+                    holds = (named >= 0) & (bits & 1).astype(bool)
                 outcome = relabel_outcome(
-                    frames_k - first, signal, hindsight.relabel, hindsight.terminate_on_success
+                    frames_k - first, signal, hindsight.relabel, hindsight.terminate_on_success, holds
                 )
                 return outcome.rewards, outcome.terminated
 
@@ -300,7 +328,8 @@ class EpisodeReplay:
         return total, last, done, scale
 
 
-ARRAYS = ("state", "next_state", "action", "reward", "terminated", "instruction", "success")
+ARRAYS = ("state", "next_state", "action", "reward", "terminated", "instruction", "success", "achieved")
+OPTIONAL_ARRAYS = ("achieved",)  # absent from buffers saved before it existed (left zero: not recorded)
 
 
 def save_replay(replay: EpisodeReplay, directory: Path) -> None:
@@ -319,6 +348,7 @@ def save_replay(replay: EpisodeReplay, directory: Path) -> None:
         "expert_step": replay.expert_step,
         "expert_tokens": [t.tolist() for t in replay.expert_tokens],
         "contact_step": replay.contact_step,
+        "contact_object": replay.contact_object,
         "predicted_tokens": [None if t is None else t.tolist() for t in replay.predicted_tokens],
         "episode_ids": replay.episode_ids,
     }
@@ -328,7 +358,11 @@ def save_replay(replay: EpisodeReplay, directory: Path) -> None:
 def load_replay(directory: Path) -> EpisodeReplay:
     """Inverse of :func:`save_replay`."""
     index = json.loads((directory / "episodes.json").read_text(encoding="utf-8"))
-    arrays = {name: np.load(directory / f"{name}.npy", allow_pickle=False) for name in ARRAYS}
+    arrays = {
+        name: np.load(directory / f"{name}.npy", allow_pickle=False)
+        for name in ARRAYS
+        if name not in OPTIONAL_ARRAYS or (directory / f"{name}.npy").is_file()
+    }
     replay = EpisodeReplay(
         index["capacity"], arrays["state"].shape[1], arrays["action"].shape[1], arrays["instruction"].shape[1]
     )
@@ -338,6 +372,7 @@ def load_replay(directory: Path) -> EpisodeReplay:
     replay.transitions_added = index["transitions_added"]
     replay.starts, replay.lengths = index["starts"], index["lengths"]
     replay.expert_step, replay.contact_step = index["expert_step"], index["contact_step"]
+    replay.contact_object = index.get("contact_object", [NO_OBJECT] * len(replay.contact_step))
     replay.expert_tokens = [np.array(t, dtype=np.int64) for t in index["expert_tokens"]]
     replay.predicted_tokens = [
         None if t is None else np.array(t, dtype=np.int64) for t in index["predicted_tokens"]
