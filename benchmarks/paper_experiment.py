@@ -36,9 +36,15 @@ from results_files import RESULTS, keep, kept
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
+DEFAULT_BUDGET = 20_000
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500, "eval_episodes": 20}
+# --preset quarter: a quarter of the paper's true env steps per mode, with the sample-efficient loop
+# found by the ablations (docs/results.md): 16 episodes per worker per cycle, 4x the paper's updates
+QUARTER_BUDGETS = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
+QUARTER = {"cycles": 25, "episodes_per_worker": 16, "eval_episodes": 50}
+QUARTER_OPTIONS = ["--updates-per-cycle", "120", "--relabel-share", "fixed"]
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
@@ -67,10 +73,11 @@ def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
 
 def online_grid(args: argparse.Namespace) -> list[Path]:
     """Every (mode, method, seed) online cell."""
-    per_epoch = args.cycles * args.workers * 2 * STEPS_PER_EPISODE
-    epochs = max(1, round(args.budget / per_epoch))
+    per_epoch = args.cycles * args.workers * args.episodes_per_worker * STEPS_PER_EPISODE
     runs = []
     for mode in args.modes:
+        budget = QUARTER_BUDGETS[mode] if args.preset == "quarter" and args.budget is None else args.budget
+        epochs = max(1, round((budget or DEFAULT_BUDGET) / per_epoch))
         for method in args.methods:
             for seed in args.seeds:
                 out = args.out / "online" / f"{mode}-{method}-{seed}"
@@ -88,8 +95,11 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                     str(args.cycles),
                     "--workers",
                     str(args.workers),
+                    "--episodes-per-worker",
+                    str(args.episodes_per_worker),
                     "--eval-episodes",
                     str(args.eval_episodes),
+                    *(QUARTER_OPTIONS if args.preset == "quarter" else []),
                 ]
                 started = time.perf_counter()
                 status = run_cell(out, cell, epochs, "epoch")
@@ -207,9 +217,15 @@ def main() -> None:
     parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
-    parser.add_argument("--budget", type=int, default=20_000, help="true env steps per online cell")
+    parser.add_argument(
+        "--budget",
+        type=int,
+        help=f"true env steps per online cell (default {DEFAULT_BUDGET:,}; --preset quarter: a quarter of "
+        "the paper's per mode)",
+    )
     parser.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--episodes-per-worker", type=int, default=2, help="per worker per cycle")
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=2000, help="episodes collected per mode (offline)")
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
@@ -227,12 +243,14 @@ def main() -> None:
     )
     parser.add_argument(
         "--preset",
-        choices=["small"],
-        help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20",
+        choices=["small", "quarter"],
+        help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
+        "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
+        "--cycles 25 --episodes-per-worker 16 --eval-episodes 50 and " + " ".join(QUARTER_OPTIONS),
     )
     args = parser.parse_args()
-    if args.preset == "small":  # options given explicitly still win
-        for name, value in SMALL.items():
+    if args.preset:  # options given explicitly still win
+        for name, value in (SMALL if args.preset == "small" else QUARTER).items():
             if getattr(args, name) == parser.get_default(name):
                 setattr(args, name, value)
     if args.report:

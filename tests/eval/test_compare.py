@@ -40,9 +40,12 @@ def test_compare_groups_seeds_and_writes_a_figure(noisy_default, tmp_path, capsy
     assert "| default | LCSAC | 1 |" in table and "true env steps" in table
     assert Image.open(figure).size[0] > 500
     groups = group([load_curve(path) for path in runs])
-    x, mean, error = aggregate(groups[("default", "offline BC 2.5 (def-noisy)")])
-    assert x.tolist() == [20, 40] and mean.shape == error.shape == (2,)
-    assert (error >= 0).all()
+    x, mean, low, high = aggregate(groups[("default", "offline BC 2.5 (def-noisy)")])
+    assert x.tolist() == [20, 40] and mean.shape == low.shape == high.shape == (2,)
+    assert (low <= mean).all() and (mean <= high).all()
+    # a single online run: its own Wilson interval over 2 evaluation episodes is wide
+    x, mean, low, high = aggregate(groups[("default", "LCSAC")])
+    assert (high - low > 0.5).all()
 
 
 def test_compare_refuses_a_run_without_metrics(tmp_path, capsys):
@@ -66,9 +69,16 @@ def test_the_table_counts_distinct_seeds_shows_spread_only_for_several_and_says_
 
     table = markdown_table(group([curve(1, 3), curve(2, 3), curve(2, 5, name="long")]))
     assert "| default | LCSAC | 2 (3 runs) |" in table
-    assert "±" in table and "note: default LCSAC: cut to the shortest run (3 evaluations, up to 300)" in table
+    # final points 1.0, 1.0, 0.6: mean 0.87, t(2) interval 0.87 +- 4.303 * 0.231 / sqrt(3), clipped
+    assert "| 0.87 (0.29-1.00) |" in table
+    assert "note: default LCSAC: cut to the shortest run (3 evaluations, up to 300)" in table
     assert "long has 5 (up to 500)" in table
     single = markdown_table(group([curve(4, 2, method="HEIR")]))
-    assert (
-        "| default | HEIR | 1 | 1.00 | 200 updates |" in single and "±" not in single and "note" not in single
-    )
+    assert "| default | HEIR | 1 | 1.00 | 200 updates |" in single and "note" not in single
+
+
+def test_the_t_quantiles_match_the_tables():
+    from lanro.eval.compare import t_quantile_95
+
+    assert t_quantile_95(2) == 4.303 and abs(t_quantile_95(11) - 2.201) < 2e-3
+    assert abs(t_quantile_95(30) - 2.042) < 2e-3 and abs(t_quantile_95(1000) - 1.962) < 2e-3

@@ -1,6 +1,7 @@
-"""Learning curves of several runs grouped by method: mean and standard error over seeds against true
-env steps (updates for offline runs), as a PNG like the paper's figures, and a markdown table of the
-final success."""
+"""Learning curves of several runs grouped by method: the mean over seeds and its 95 % interval (Student's
+t over seeds; a single run's own Wilson interval over its evaluation episodes) against true env steps
+(updates for offline runs), as a PNG like the paper's figures, and a markdown table of the final
+success."""
 
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ class RunCurve:
     x: np.ndarray
     success: np.ndarray
     x_label: str
+    interval: np.ndarray | None = None  # (n, 2): each evaluation's 95 % Wilson interval, where recorded
 
 
 def method_of(config: dict) -> tuple[str, str]:
@@ -69,6 +71,11 @@ def load_curve(path: str | Path) -> RunCurve:
         x=np.array([row.get(axis, 0) for row in rows], dtype=np.float64),
         success=np.array([row["eval_success"] for row in rows], dtype=np.float64),
         x_label="true env steps" if axis == "env_steps" else "updates",
+        interval=(
+            np.array([row["eval_success_ci95"] for row in rows], dtype=np.float64)
+            if all("eval_success_ci95" in row for row in rows)
+            else None
+        ),
     )
 
 
@@ -80,14 +87,40 @@ def group(curves: list[RunCurve]) -> dict[tuple[str, str], list[RunCurve]]:
     return dict(sorted(groups.items()))
 
 
-def aggregate(curves: list[RunCurve]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x points every run reached, and the mean and standard error of success there."""
+# two-sided 95 % quantiles of Student's t for 1-10 degrees of freedom
+T_95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
+
+
+def t_quantile_95(degrees: int) -> float:
+    """The two-sided 95 % quantile of Student's t (tabulated to 10 degrees of freedom, then the
+    Cornish-Fisher expansion, within 1e-3)."""
+    if degrees < 1:
+        raise ValueError("Student's t needs at least 1 degree of freedom")
+    if degrees <= len(T_95):
+        return T_95[degrees - 1]
+    z = 1.959964
+    return (
+        z
+        + (z**3 + z) / (4 * degrees)
+        + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * degrees**2)
+        + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * degrees**3)
+    )
+
+
+def aggregate(curves: list[RunCurve]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """x points every run reached, the mean success there and its 95 % interval (low, high): Student's t
+    over the runs when there are several, a single run's Wilson interval where it recorded one (else
+    the point itself)."""
     length = min(len(c.x) for c in curves)
     x = curves[0].x[:length]
     values = np.stack([c.success[:length] for c in curves])
     mean = values.mean(axis=0)
-    error = values.std(axis=0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros(length)
-    return x, mean, error
+    if len(curves) > 1:
+        half = t_quantile_95(len(curves) - 1) * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
+        return x, mean, np.clip(mean - half, 0.0, 1.0), np.clip(mean + half, 0.0, 1.0)
+    if curves[0].interval is not None:
+        return x, mean, curves[0].interval[:length, 0], curves[0].interval[:length, 1]
+    return x, mean, mean.copy(), mean.copy()
 
 
 def seed_count(curves: list[RunCurve]) -> str:
@@ -97,13 +130,14 @@ def seed_count(curves: list[RunCurve]) -> str:
 
 
 def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
-    """Final success per group: the mean, ± the standard error over runs where there are several;
-    then a note for every group whose runs were cut to the shortest one."""
-    lines = ["| mode | method | seeds | final success | at |", "|---|---|---|---|---|"]
+    """Final success per group: the mean and its 95 % interval (:func:`aggregate`; none for a single run
+    that recorded none); then a note for every group whose runs were cut to the shortest one."""
+    lines = ["| mode | method | seeds | final success (95 % interval) | at |", "|---|---|---|---|---|"]
     notes = []
     for (mode, method), curves in groups.items():
-        x, mean, error = aggregate(curves)
-        spread = f" ± {error[-1]:.2f}" if len(curves) > 1 else ""
+        x, mean, low, high = aggregate(curves)
+        known = len(curves) > 1 or curves[0].interval is not None
+        spread = f" ({low[-1]:.2f}-{high[-1]:.2f})" if known else ""
         lines.append(
             f"| {mode} | {method} | {seed_count(curves)} | {mean[-1]:.2f}{spread} | "
             f"{int(x[-1]):,} {curves[0].x_label} |"
@@ -118,7 +152,7 @@ def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
 
 
 def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
-    """One panel per mode (online and offline apart), one line (mean, shaded standard error) per method;
+    """One panel per mode (online and offline apart), one line (mean, shaded 95 % interval) per method;
     saved as PNG."""
     try:
         import matplotlib
@@ -134,10 +168,10 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         for (group_mode, method), curves in groups.items():
             if group_mode != mode or curves[0].x_label != x_label:
                 continue
-            x, mean, error = aggregate(curves)
+            x, mean, low, high = aggregate(curves)
             style = next(styles)  # markers and dashes apart: a one-point run shows, lines do not hide
             axis.plot(x, mean, label=f"{method} ({seed_count(curves)})", marker=style[0], linestyle=style[1])
-            axis.fill_between(x, mean - error, mean + error, alpha=0.2)
+            axis.fill_between(x, low, high, alpha=0.2)
             axis.set_xlabel(curves[0].x_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
         axis.set_ylabel("success rate")
