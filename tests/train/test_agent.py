@@ -181,14 +181,17 @@ def test_policy_value_is_the_minimum_through_frozen_critics_with_autograd_s_grad
 
 
 @pytest.mark.parametrize(
-    ("alpha", "bc_weight"),
-    [(0.1, 0.0), (None, 0.0), (None, 2.0), (0.1, 2.0)],
-    ids=["fixed", "auto", "auto-bc", "bc"],
+    ("alpha", "bc_weight", "normalise"),
+    [(0.1, 0.0, False), (None, 0.0, False), (None, 2.0, False), (0.1, 2.0, False), (0.1, 0.4, True)],
+    ids=["fixed", "auto", "auto-bc", "bc", "bc-normalised"],
 )
-def test_one_backward_gives_each_network_its_own_loss_gradient(alpha, bc_weight):
+def test_one_backward_gives_each_network_its_own_loss_gradient(alpha, bc_weight, normalise):
     """The simultaneous update equals separate critic, actor and temperature steps from the same
-    starting point, with a fixed or auto-tuned temperature and with or without the BC term."""
-    config = SacConfig(batch_size=256, alpha=alpha, bc_weight=bc_weight, target_every=1000)
+    starting point, with a fixed or auto-tuned temperature and with or without the BC term (raw, or
+    with the SAC part divided by the mean |Q| as TD3+BC)."""
+    config = SacConfig(
+        batch_size=256, alpha=alpha, bc_weight=bc_weight, bc_normalise=normalise, target_every=1000
+    )
     batch = fixed_batch()
     batch.terminated[::7] = 1.0  # some terminal transitions: no bootstrap there
     learner = LcsacAgent(SIZES, config, seed=3)
@@ -216,7 +219,10 @@ def test_one_backward_gives_each_network_its_own_loss_gradient(alpha, bc_weight)
     critic_loss.backward()
     critic_grads = [p.grad.clone() for p in reference.critics.parameters()]
     reference.critics.requires_grad_(False)
-    actor_loss = (temperature * log_prob - reference.critics(state, action, tokens).min(dim=0).values).mean()
+    q_pi = reference.critics(state, action, tokens).min(dim=0).values
+    actor_loss = (temperature * log_prob - q_pi).mean()
+    if normalise:
+        actor_loss = actor_loss / q_pi.detach().abs().mean()
     if bc_weight:
         bc_loss = ((reference.actor.deterministic(state, tokens) - batch.action) ** 2).mean()
         actor_loss = actor_loss + bc_weight * bc_loss

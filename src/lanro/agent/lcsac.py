@@ -44,6 +44,9 @@ class SacConfig:
     twin_critics: bool = True  # the paper used one critic; two reduce overestimation
     one_hot: bool = False  # one-hot words instead of learned embeddings (worse in the paper's Table II)
     bc_weight: float = 0.0  # behaviour cloning term for offline training on narrow data
+    # divide the SAC part of the actor loss by the batch's mean |Q| (TD3+BC's normalisation), so the BC
+    # weight means the same whatever the scale of the returns
+    bc_normalise: bool = False
     clip_target: bool = True  # clip Bellman targets to the reachable range [-1/(1-gamma), 0]
     hidden_layers: int = 1  # 256-unit layers after the joint one (1: the paper's networks)
 
@@ -174,6 +177,8 @@ class LcsacAgent:
         )
         critic_loss = F.mse_loss(q_data, target.expand_as(q_data), reduction="none").mean(dim=1).sum()
         actor_loss = (alpha * log_prob - q_pi).mean()
+        if config.bc_normalise:
+            actor_loss = actor_loss / q_pi.detach().abs().mean().clamp_min(1e-6)
         bc_loss = torch.zeros((), device=self.device)
         if config.bc_weight > 0:
             bc_loss = F.mse_loss(torch.tanh(mean), batch.action)

@@ -110,6 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=non_negative_float,
         help="behaviour-cloning weight (offline default 2.5, online 0)",
     )
+    sac.add_argument(
+        "--bc-normalise",
+        action="store_true",
+        help="divide the SAC part of the actor loss by the batch's mean |Q|, as TD3+BC (whose weighting "
+        "is --bc-weight 0.4 here)",
+    )
     online = parser.add_argument_group("online")
     online.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
     online.add_argument("--num-objects", type=int_in(1, MAX_OBJECTS), default=2)
@@ -197,6 +203,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         twin_critics=not args.single_critic,
         one_hot=args.one_hot,
         bc_weight=bc,
+        bc_normalise=args.bc_normalise,
         hidden_layers=args.hidden_layers,
     )
     if args.preset == "paper":
