@@ -4,15 +4,18 @@ offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPS
     .venv/bin/python benchmarks/paper_experiment.py --budget 20000 --seeds 0 1 --out paper-runs
     .venv/bin/python benchmarks/paper_experiment.py --modes default colorshape --methods lcsac hipss
     .venv/bin/python benchmarks/paper_experiment.py --preset small --out paper-runs-small
+    .venv/bin/python benchmarks/paper_experiment.py --preset quarter --modes default --seeds 0 1 2
 
 ``--budget`` is the number of true env steps per online cell (rounded to whole epochs of ``--cycles``
-cycles x workers x 2 episodes x 50 steps); the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
+cycles x workers x ``--episodes-per-worker`` episodes x 50 steps); ``--preset quarter`` gives each mode
+a quarter of the paper's budget in the loop the ablations found (docs/results.md), and keeps its cells
+in ``docs/results/quarter/``; the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
 4.0 M (ColorShape) with 16 workers. Finished cells are skipped and interrupted ones resumed, so the
 command can be rerun after a stop. At the end it prints the markdown tables and writes
 ``<out>/online.png`` and ``<out>/offline.png``. Every finished cell's ``config.json`` and
 ``metrics.jsonl`` are also kept in ``docs/results/paper/`` (``--results`` elsewhere), and
 
-    .venv/bin/python benchmarks/paper_experiment.py --report
+    .venv/bin/python benchmarks/paper_experiment.py --report  # or --preset quarter --report
 
 prints the tables and writes the figures from those files alone, so they regenerate from the
 repository.
@@ -235,8 +238,8 @@ def main() -> None:
     parser.add_argument(
         "--results",
         type=Path,
-        default=RESULTS / "paper",
-        help="where the small files of finished cells are kept",
+        help="where the small files of finished cells are kept (default docs/results/paper, with "
+        "--preset quarter docs/results/quarter)",
     )
     parser.add_argument(
         "--report", action="store_true", help="only print the tables and write the figures from --results"
@@ -249,6 +252,8 @@ def main() -> None:
         "--cycles 25 --episodes-per-worker 16 --eval-episodes 50 and " + " ".join(QUARTER_OPTIONS),
     )
     args = parser.parse_args()
+    if args.results is None:
+        args.results = RESULTS / ("quarter" if args.preset == "quarter" else "paper")
     if args.preset:  # options given explicitly still win
         for name, value in (SMALL if args.preset == "small" else QUARTER).items():
             if getattr(args, name) == parser.get_default(name):
