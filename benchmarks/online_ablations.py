@@ -25,7 +25,11 @@ from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
 RESULTS = ALL_RESULTS / "ablations"
-# each variant: the options it adds to the defaults of lanro-train --online
+# the base every variant changes: lanro-train's defaults when the ablations were run (2 episodes per
+# worker per cycle, 30 updates per cycle, the capped share); argparse lets a variant's option win
+BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
+BASE += ["--relabel-share", "capped"]
+# each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
     "base": [],
     "alpha-0.2": ["--alpha", "0.2"],
@@ -154,6 +158,7 @@ def main() -> None:
                     str(args.eval_episodes),
                     "--threads",
                     "1",
+                    *BASE,
                     *VARIANTS[variant],
                 ]
                 started = time.perf_counter()

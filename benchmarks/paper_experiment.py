@@ -46,8 +46,8 @@ SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500,
 # --preset quarter: a quarter of the paper's true env steps per mode, with the sample-efficient loop
 # found by the ablations (docs/results.md): 16 episodes per worker per cycle, 4x the paper's updates
 QUARTER_BUDGETS = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
-QUARTER = {"cycles": 25, "episodes_per_worker": 16, "eval_episodes": 50}
-QUARTER_OPTIONS = ["--updates-per-cycle", "120", "--relabel-share", "fixed"]
+# (lanro-train's defaults; given explicitly, so that the cells do not change with them)
+QUARTER = {"cycles": 25, "episodes_per_worker": 16, "updates_per_cycle": 120, "eval_episodes": 50}
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
@@ -100,9 +100,12 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                     str(args.workers),
                     "--episodes-per-worker",
                     str(args.episodes_per_worker),
+                    "--updates-per-cycle",
+                    str(args.updates_per_cycle),
+                    "--relabel-share",
+                    "fixed",
                     "--eval-episodes",
                     str(args.eval_episodes),
-                    *(QUARTER_OPTIONS if args.preset == "quarter" else []),
                 ]
                 started = time.perf_counter()
                 status = run_cell(out, cell, epochs, "epoch")
@@ -229,6 +232,7 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--episodes-per-worker", type=int, default=2, help="per worker per cycle")
+    parser.add_argument("--updates-per-cycle", type=int, default=30)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=2000, help="episodes collected per mode (offline)")
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
@@ -249,7 +253,7 @@ def main() -> None:
         choices=["small", "quarter"],
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
-        "--cycles 25 --episodes-per-worker 16 --eval-episodes 50 and " + " ".join(QUARTER_OPTIONS),
+        "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50",
     )
     args = parser.parse_args()
     if args.results is None:

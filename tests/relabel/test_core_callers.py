@@ -45,7 +45,9 @@ def test_the_online_sampler_and_the_dataset_relabeller_agree(case):
     sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
     rows = replay.relabel_rows(sources, config, seed)
     assert sorted(rows.steps.tolist()) == chosen.tolist()  # the dataset's steps, no others
-    batch = replay.sample(40, np.random.default_rng(seed), HindsightSampling(config, ratio=1.0), rows)
+    batch = replay.sample(
+        40, np.random.default_rng(seed), HindsightSampling(config, ratio=1.0, share="capped"), rows
+    )
     drawn = min(40, len(rows))  # never more relabelled slots than relabelled transitions
     steps = batch.state.numpy()[40 - drawn :, STEP].astype(np.int64)
     assert set(steps.tolist()) <= set(chosen.tolist())
@@ -77,7 +79,7 @@ def test_termination_follows_the_environment_in_both(case):
         offline = relabelled_record(record, 0, Hindsight(signal, "x", HINDSIGHT), "heir", config, terminate)
         replay = EpisodeReplay(64, 4, 3)
         replay.add(record)
-        sampling = HindsightSampling(config, ratio=1.0, terminate_on_success=terminate)
+        sampling = HindsightSampling(config, ratio=1.0, terminate_on_success=terminate, share="capped")
         sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
         rows = replay.relabel_rows(sources, config, 0)
         batch = replay.sample(30, np.random.default_rng(0), sampling, rows)

@@ -12,16 +12,41 @@ def resolved(*argv: str):
     return config
 
 
-def test_the_defaults_cap_the_relabelled_share_and_use_k_per_episode():
+STEPS_PER_EPISODE = 50
+
+
+def env_steps(config) -> int:
+    per_epoch = config.cycles * config.workers * config.episodes_per_worker * STEPS_PER_EPISODE
+    return config.epochs * per_epoch
+
+
+def test_the_defaults_are_the_ablations_loop_at_a_quarter_of_the_papers_env_steps():
     config = resolved()
-    assert config.relabel_share == "capped" and config.k == 2 and config.n_step == 1
+    assert config.relabel_share == "fixed" and config.k == 2 and config.n_step == 1
     assert config.sac.hidden_layers == 1 and config.sac.twin_critics
+    assert (config.cycles, config.episodes_per_worker, config.updates_per_cycle) == (25, 16, 120)
+    quarter = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
+    for mode, budget in quarter.items():
+        assert env_steps(resolved("--mode", mode)) == budget
+    # 4x the paper's updates per true env step
+    paper = resolved("--preset", "paper")
+    per_step = config.updates_per_cycle / (config.workers * config.episodes_per_worker * STEPS_PER_EPISODE)
+    paper_per_step = paper.updates_per_cycle / (paper.workers * paper.episodes_per_worker * STEPS_PER_EPISODE)
+    assert per_step == 4 * paper_per_step
 
 
 def test_the_paper_preset_is_the_authors_loop_with_the_fixed_share():
     config = resolved("--preset", "paper", "--mode", "colorshape")
     assert config.relabel_share == "fixed" and config.workers == 16 and config.epochs == 50
+    assert (config.cycles, config.episodes_per_worker, config.updates_per_cycle) == (50, 2, 30)
+    assert env_steps(config) == 4_000_000
     assert not config.sac.twin_critics and not config.sac.clip_target
+
+
+def test_explicit_loop_options_win_over_the_defaults_and_the_preset():
+    for preset in ([], ["--preset", "paper"]):
+        config = resolved(*preset, "--cycles", "3", "--episodes-per-worker", "1", "--updates-per-cycle", "7")
+        assert (config.cycles, config.episodes_per_worker, config.updates_per_cycle) == (3, 1, 7)
 
 
 @pytest.mark.parametrize("share", ["capped", "fixed"])

@@ -67,7 +67,7 @@ def test_relabelled_samples_are_copies_with_the_hindsight_goal():
     config = RelabelConfig(Strategy.FUTURE, k=3)
     rows = replay.relabel_rows(sources, config, seed=0)
     assert len(rows) == 3 and rows.sources == 1 and set(rows.steps.tolist()) <= {6, 7, 8, 9}
-    sampling = HindsightSampling(config, ratio=0.25)
+    sampling = HindsightSampling(config, ratio=0.25, share="capped")
     batch = replay.sample(400, np.random.default_rng(1), sampling, rows)
     tokens = batch.instruction.numpy()
     relabelled = (tokens == HINDSIGHT).all(axis=1)
@@ -91,7 +91,7 @@ def test_the_relabelled_share_reaches_the_ratio_once_there_are_enough_relabelled
         0,
     )
     assert len(rows) == 120 and rows.sources == 60
-    sampling = HindsightSampling(RelabelConfig(Strategy.FUTURE, k=2), ratio=0.25)
+    sampling = HindsightSampling(RelabelConfig(Strategy.FUTURE, k=2), ratio=0.25, share="capped")
     small = replay.sample(400, np.random.default_rng(0), sampling, rows)
     assert (small.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 100  # 25 % of 400 < 120
     large = replay.sample(1024, np.random.default_rng(0), sampling, rows)
@@ -183,7 +183,12 @@ def test_n_step_relabelled_copies_sum_the_relabelled_rewards():
     config = RelabelConfig(Strategy.FINAL, k=2)  # steps 4, 5, 6: the signal step is the last
     rows = replay.relabel_rows(replay.hindsight_sources(use_expert=True, use_predictions=False), config, 0)
     batch = replay.sample(
-        50, np.random.default_rng(0), HindsightSampling(config, ratio=1.0), rows, n_step=3, gamma=0.5
+        50,
+        np.random.default_rng(0),
+        HindsightSampling(config, ratio=1.0, share="capped"),
+        rows,
+        n_step=3,
+        gamma=0.5,
     )
     relabelled = (batch.instruction.numpy() == HINDSIGHT).all(axis=1)
     for state, reward in zip(batch.state.numpy()[relabelled], batch.reward.numpy()[relabelled], strict=True):
@@ -211,4 +216,4 @@ def test_the_fixed_share_draws_the_ratio_however_few_relabelled_transitions_exis
     fixed = HindsightSampling(config, ratio=0.25, share="fixed")
     batch = replay.sample(400, np.random.default_rng(0), fixed, rows)
     assert (batch.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 100  # 50 copies of each of 2
-    assert HindsightSampling(config, ratio=0.25).slots(400, len(rows)) == 2
+    assert HindsightSampling(config, ratio=0.25, share="capped").slots(400, len(rows)) == 2

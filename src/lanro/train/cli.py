@@ -49,6 +49,12 @@ from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, tra
 PROG = "lanro-train"
 # The paper's settings (docs/training.md): 16 workers, one critic, 1 M replay, epochs per mode.
 PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
+PAPER_LOOP = {"cycles": 50, "episodes_per_worker": 2, "updates_per_cycle": 30}
+# The defaults: the sample-efficient loop of docs/results.md (16 episodes per worker per cycle, 4x the
+# paper's updates per env step), and a quarter of the paper's env steps per mode (400 k / 600 k / 600 k
+# / 1 M at 40,000 per epoch on 2 workers).
+DEFAULT_LOOP = {"cycles": 25, "episodes_per_worker": 16, "updates_per_cycle": 120}
+QUARTER_EPOCHS = {"default": 10, "color": 15, "shape": 15, "colorshape": 25}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,13 +141,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
     )
     online.add_argument(
-        "--epochs", type=positive_int, help="epochs (default 20; with --resume: extend to this many)"
+        "--epochs",
+        type=positive_int,
+        help="epochs (default: a quarter of the paper's env steps, 10 / 15 / 15 / 25 for Default / Color / "
+        "Shape / ColorShape; --preset paper: 20 / 30 / 30 / 50; with --resume: extend to this many)",
     )
-    online.add_argument("--cycles", type=positive_int, default=50, help="cycles per epoch")
+    online.add_argument("--cycles", type=positive_int, help="cycles per epoch (25; --preset paper: 50)")
     online.add_argument(
-        "--episodes-per-worker", type=positive_int, default=2, help="episodes per worker per cycle"
+        "--episodes-per-worker",
+        type=positive_int,
+        help="episodes per worker per cycle (16; --preset paper: 2)",
     )
-    online.add_argument("--updates-per-cycle", type=positive_int, default=30)
+    online.add_argument(
+        "--updates-per-cycle", type=positive_int, help="gradient updates per cycle (120; --preset paper: 30)"
+    )
     online.add_argument("--replay-size", type=positive_int, default=1_000_000)
     online.add_argument(
         "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"
@@ -155,9 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--relabel-share",
         choices=["capped", "fixed"],
-        help="capped (the default): never more relabelled slots than relabelled transitions; fixed "
-        "(the default with --preset paper): always --relabel-ratio of a batch once any exist, as the "
-        "authors' trainer",
+        default="fixed",
+        help="fixed (the default, and the authors' trainer): always --relabel-ratio of a batch once any "
+        "relabelled transition exists; capped: never more relabelled slots than relabelled transitions",
     )
     online.add_argument(
         "--relabel-reward",
@@ -374,8 +387,13 @@ def new_config(
         )
         out = args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}"
         return config, out, paths, datasets
-    epochs = args.epochs or (PAPER_EPOCHS.get(args.mode.lower(), 20) if args.preset else 20)
-    workers = 16 if args.preset == "paper" and args.workers == 2 else args.workers
+    paper = args.preset == "paper"
+    epochs = args.epochs or (PAPER_EPOCHS if paper else QUARTER_EPOCHS)[args.mode.lower()]
+    loop = {
+        name: getattr(args, name) if getattr(args, name) is not None else value
+        for name, value in (PAPER_LOOP if paper else DEFAULT_LOOP).items()
+    }
+    workers = 16 if paper and args.workers == 2 else args.workers
     paths = [resolve(d, root) for d in args.prefill]
     refuse_twice(paths, "--prefill")
     config = OnlineConfig(
@@ -385,15 +403,13 @@ def new_config(
         hindsight_prob=args.hindsight_prob,
         workers=workers,
         epochs=epochs,
-        cycles=args.cycles,
-        episodes_per_worker=args.episodes_per_worker,
-        updates_per_cycle=args.updates_per_cycle,
+        **loop,
         eval_episodes=args.eval_episodes,
         replay_size=args.replay_size,
         strategy=args.strategy,
         k=args.k,
         n_step=args.n_step,
-        relabel_share=args.relabel_share or ("fixed" if args.preset == "paper" else "capped"),
+        relabel_share=args.relabel_share,
         relabel_reward=args.relabel_reward,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,

@@ -28,15 +28,15 @@ NO_OBJECT = -1
 @dataclass(frozen=True)
 class HindsightSampling:
     """How relabelled transitions enter batches: chosen and rewarded by ``relabel`` (the one relabelling
-    config), at most ``ratio`` of a batch (the reference trainer's 25 % cap); ``terminate_on_success``
-    as the online environment does (it never ends an episode on success)."""
+    config), ``ratio`` of a batch (the reference trainer's 25 %; ``share``: always, or at most);
+    ``terminate_on_success`` as the online environment does (it never ends an episode on success)."""
 
     relabel: RelabelConfig = field(default_factory=RelabelConfig)
     ratio: float = 0.25
     terminate_on_success: bool = False
     # "capped": never more relabelled slots than relabelled transitions; "fixed": always ``ratio`` of
     # the batch once any exist, drawing them repeatedly (the authors' trainer)
-    share: str = "capped"
+    share: str = "fixed"
     # "signal": the relabelled goal is achieved at the signal step only (the paper); "held": also at
     # every other step where the named object is touched and the scene undisturbed (the environment's
     # own reward for that goal), where the episode's record says so
