@@ -31,7 +31,8 @@ from pathlib import Path
 from lanro.collect.cli import main as collect
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
-from lanro.eval.compare import group, load_curve, markdown_table, plot
+from lanro.eval.cli import main as evaluate
+from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_quantile_95
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
 from results_files import RESULTS, keep, kept
@@ -47,7 +48,13 @@ SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500,
 # found by the ablations (docs/results.md): 16 episodes per worker per cycle, 4x the paper's updates
 QUARTER_BUDGETS = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
 # (lanro-train's defaults; given explicitly, so that the cells do not change with them)
-QUARTER = {"cycles": 25, "episodes_per_worker": 16, "updates_per_cycle": 120, "eval_episodes": 50}
+QUARTER = {
+    "cycles": 25,
+    "episodes_per_worker": 16,
+    "updates_per_cycle": 120,
+    "eval_episodes": 50,
+    "final_episodes": 200,
+}
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
@@ -109,13 +116,58 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                 ]
                 started = time.perf_counter()
                 status = run_cell(out, cell, epochs, "epoch")
-                keep(out, args.results / "online" / out.name)
+                kept_to = keep(out, args.results / "online" / out.name)
+                if args.final_episodes:
+                    final_evaluation(out, kept_to, args.final_episodes, args.workers)
                 print(
                     f"online {mode:<10} {method:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"
                 )
                 runs.append(out)
     return runs
+
+
+def final_evaluation(run: Path, kept_to: Path, episodes: int, workers: int) -> dict:
+    """The finished run's final policy on ``episodes`` evaluation episodes (``lanro-eval --policy``),
+    kept beside its metrics as ``eval-final-<episodes>.json``; skipped when kept already."""
+    target = kept_to / f"eval-final-{episodes}.json"
+    if not target.is_file():
+        out = run / f"eval-final-{episodes}"
+        command = ["--policy", str(run), "--episodes", str(episodes), "--workers", str(workers)]
+        if evaluate([*command, "--out", str(out), "--overwrite"]) != 0:
+            raise SystemExit(f"evaluating {run} failed")
+        target.write_text((out / "summary.json").read_text())
+    return json.loads(target.read_text())
+
+
+def final_table(folder: Path) -> str:
+    """Markdown: the final policies' success per mode and method, the mean over seeds with its 95 %
+    interval (Student's t), and each seed's own (Wilson, over its evaluation episodes)."""
+    cells: dict[tuple[str, str], list[tuple[int, dict]]] = {}
+    for summary_path in sorted(folder.glob("*/eval-final-*.json")):
+        config = json.loads((summary_path.parent / "config.json").read_text())
+        method = METHOD_NAMES.get(config["hindsight"], config["hindsight"])
+        summary = json.loads(summary_path.read_text())
+        cells.setdefault((config["mode"], method), []).append((config["seed"], summary))
+    lines = [
+        "| mode | method | seeds | final policy: mean (95 % interval over seeds) | per seed (Wilson 95 %) |",
+        "|---|---|---|---|---|",
+    ]
+    for (mode, method), runs in sorted(cells.items(), key=lambda item: (MODES.index(item[0][0]), item[0][1])):
+        rates = [summary["success_rate"] for _, summary in runs]
+        mean = sum(rates) / len(rates)
+        interval = ""
+        if len(rates) > 1:
+            spread = (sum((r - mean) ** 2 for r in rates) / (len(rates) - 1)) ** 0.5
+            half = t_quantile_95(len(rates) - 1) * spread / len(rates) ** 0.5
+            interval = f" ({max(0.0, mean - half):.2f}-{min(1.0, mean + half):.2f})"
+        seeds = ", ".join(
+            f"s{seed} {summary['success_rate']:.2f} ({summary['success_ci95'][0]:.2f}-"
+            f"{summary['success_ci95'][1]:.2f}, {summary['episodes']} eps)"
+            for seed, summary in sorted(runs, key=lambda run: run[0])
+        )
+        lines.append(f"| {mode} | {method} | {len(runs)} | {mean:.2f}{interval} | {seeds} |")
+    return "\n".join(lines)
 
 
 def dataset(path: Path, command: list[str]) -> Path | None:
@@ -236,6 +288,13 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=2000, help="episodes collected per mode (offline)")
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        default=0,
+        help="evaluate every finished online cell's final policy on this many episodes (0: not; "
+        "--preset quarter: 200)",
+    )
     parser.add_argument("--skip-online", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("paper-runs"))
@@ -253,7 +312,7 @@ def main() -> None:
         choices=["small", "quarter"],
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
-        "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50",
+        "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 --final-episodes 200",
     )
     args = parser.parse_args()
     if args.results is None:
@@ -270,6 +329,9 @@ def main() -> None:
             runs = kept(args.results / kind)
             if runs:
                 report(runs, args.results / f"{kind}.png", title)
+            if kind == "online" and list((args.results / kind).glob("*/eval-final-*.json")):
+                print("\n## online: the final policies\n")
+                print(final_table(args.results / kind))
         return
     started = time.perf_counter()
     if not args.skip_online:
