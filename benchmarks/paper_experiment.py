@@ -312,7 +312,8 @@ def main() -> None:
         choices=["small", "quarter"],
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
-        "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 --final-episodes 200",
+        "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 "
+        "--final-episodes 200",
     )
     args = parser.parse_args()
     if args.results is None:
