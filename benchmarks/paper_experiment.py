@@ -118,7 +118,7 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                 status = run_cell(out, cell, epochs, "epoch")
                 kept_to = keep(out, args.results / "online" / out.name)
                 if args.final_episodes:
-                    final_evaluation(out, kept_to, args.final_episodes, args.workers)
+                    final_evaluation(out, kept_to, args.final_episodes)
                 print(
                     f"online {mode:<10} {method:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"
@@ -127,13 +127,13 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
     return runs
 
 
-def final_evaluation(run: Path, kept_to: Path, episodes: int, workers: int) -> dict:
+def final_evaluation(run: Path, kept_to: Path, episodes: int) -> dict:
     """The finished run's final policy on ``episodes`` evaluation episodes (``lanro-eval --policy``),
     kept beside its metrics as ``eval-final-<episodes>.json``; skipped when kept already."""
     target = kept_to / f"eval-final-{episodes}.json"
     if not target.is_file():
         out = run / f"eval-final-{episodes}"
-        command = ["--policy", str(run), "--episodes", str(episodes), "--workers", str(workers)]
+        command = ["--policy", str(run), "--episodes", str(episodes)]
         if evaluate([*command, "--out", str(out), "--overwrite"]) != 0:
             raise SystemExit(f"evaluating {run} failed")
         target.write_text((out / "summary.json").read_text())
