@@ -112,16 +112,19 @@ def find_processes():
 
 @pytest.fixture
 def kill_when_busy():
-    """A context manager: while its block runs, SIGKILL the first process whose title starts with the
-    given one (a Ray actor busy in a method); yields the list of killed PIDs."""
+    """A context manager: while its block runs (at most ``within_s``), SIGKILL the first process whose
+    title starts with the given one (a Ray actor busy in a method); yields the list of killed PIDs. It
+    watches for as long as the block runs, so a loaded machine that starts the actors late still gets
+    one killed."""
 
     @contextlib.contextmanager
-    def killer(title: str, within_s: float = 60.0):
+    def killer(title: str, within_s: float = 300.0):
         killed: list[int] = []
+        done = threading.Event()
 
         def watch() -> None:
             deadline = time.monotonic() + within_s
-            while not killed and time.monotonic() < deadline:
+            while not killed and not done.is_set() and time.monotonic() < deadline:
                 busy = processes_titled(title)
                 if busy:
                     os.kill(busy[0], signal.SIGKILL)
@@ -133,6 +136,7 @@ def kill_when_busy():
         try:
             yield killed
         finally:
+            done.set()
             thread.join()
 
     return killer

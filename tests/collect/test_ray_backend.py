@@ -48,7 +48,7 @@ def test_ray_gives_the_fingerprint_of_a_local_collection(ray_local, local_refere
 def test_a_killed_actor_is_restarted_and_its_shard_redone(
     ray_local, local_reference, tmp_path, kill_when_busy
 ):
-    with kill_when_busy("ray::ShardCollector.collect", within_s=30) as killed:
+    with kill_when_busy("ray::ShardCollector.collect") as killed:
         summary = collect(CONFIG, tmp_path / "ray", workers=2, backend="ray")
     assert killed, "no collecting actor was found to kill"
     assert summary.fingerprint == local_reference.fingerprint
