@@ -25,10 +25,9 @@ from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
 RESULTS = ALL_RESULTS / "ablations"
-# the base every variant changes: lanro-train's defaults when the ablations were run (2 episodes per
-# worker per cycle, 30 updates per cycle, the capped share); argparse lets a variant's option win
+# the base every variant changes: lanro-train's defaults when the ablations were run (50 cycles of 2
+# episodes per worker and 30 updates, the fixed share); argparse lets a variant's option win
 BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
-BASE += ["--relabel-share", "capped"]
 # each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
     "base": [],
@@ -39,7 +38,7 @@ VARIANTS: dict[str, list[str]] = {
     "strategy-final": ["--strategy", "final"],
     "k-8": ["--k", "8"],
     "n-step-3": ["--n-step", "3"],
-    "n-step-5": ["--n-step", "5"],
+    "n-step-5": ["--n-step", "5", "--relabel-share", "capped"],  # run while capped was the only share
     "n-step-5-alpha-0.2": ["--n-step", "5", "--alpha", "0.2"],
     "n-step-3-alpha-0.05": ["--n-step", "3", "--alpha", "0.05"],
     "layers-3": ["--hidden-layers", "3"],
@@ -98,8 +97,9 @@ def success_at(rows: list[dict], budget: int) -> float | None:
 
 def report() -> None:
     """One markdown row per copied run: success at each budget, the best epoch, the time."""
-    print("| run | " + " | ".join(f"{b // 1000} k" for b in BUDGETS) + " | best (env steps) | time |")
-    print("|---|" + "---|" * (len(BUDGETS) + 2))
+    header = " | ".join(f"{b // 1000} k" for b in BUDGETS)
+    print(f"| run | {header} | best (env steps) | final policy (95 % Wilson) | time |")
+    print("|---|" + "---|" * (len(BUDGETS) + 3))
     for folder in sorted(RESULTS.glob("*")):
         path = folder / "metrics.jsonl"
         if not path.is_file():
@@ -113,11 +113,16 @@ def report() -> None:
             cells.append("" if value is None else f"{value:.2f}")
         best = max(rows, key=lambda row: row.get("eval_success", 0))
         minutes = rows[-1].get("seconds", 0) / 60
+        final = ""
+        for summary_path in sorted(folder.glob("eval-final-*.json")):
+            summary = json.loads(summary_path.read_text())
+            low, high = summary["success_ci95"]
+            final = f"{summary['success_rate']:.2f} ({low:.2f}-{high:.2f}), {summary['episodes']} episodes"
         print(
             f"| {folder.name} | "
             + " | ".join(cells)
             + f" | {best['eval_success']:.2f} ({best['env_steps']:,})"
-            f" | {minutes:.0f} min |"
+            f" | {final} | {minutes:.0f} min |"
         )
 
 
