@@ -87,6 +87,29 @@ VARIANTS: dict[str, list[str]] = {
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
 
+def ablation_cell(
+    mode: str, hindsight: str, variant: str, seed: int, epochs: int, eval_episodes: int
+) -> list[str]:
+    """The ``lanro-train`` options of one ablation run."""
+    return [
+        "--online",
+        "--mode",
+        mode,
+        "--hindsight",
+        hindsight,
+        "--seed",
+        str(seed),
+        "--epochs",
+        str(epochs),
+        "--eval-episodes",
+        str(eval_episodes),
+        "--threads",
+        "1",
+        *BASE,
+        *VARIANTS[variant],
+    ]
+
+
 def success_at(rows: list[dict], budget: int) -> float | None:
     """The evaluation success of the last epoch within ``budget`` true env steps."""
     within = [row for row in rows if row.get("env_steps", 0) <= budget]
@@ -149,23 +172,9 @@ def main() -> None:
         for variant in args.variants:
             for seed in args.seeds:
                 name = f"{args.mode}-{args.hindsight}-{variant}-s{seed}"
-                cell = [
-                    "--online",
-                    "--mode",
-                    args.mode,
-                    "--hindsight",
-                    args.hindsight,
-                    "--seed",
-                    str(seed),
-                    "--epochs",
-                    str(args.epochs),
-                    "--eval-episodes",
-                    str(args.eval_episodes),
-                    "--threads",
-                    "1",
-                    *BASE,
-                    *VARIANTS[variant],
-                ]
+                cell = ablation_cell(
+                    args.mode, args.hindsight, variant, seed, args.epochs, args.eval_episodes
+                )
                 started = time.perf_counter()
                 status = run_cell(args.out / name, cell, args.epochs, "epoch")
                 keep(args.out / name, RESULTS / name)

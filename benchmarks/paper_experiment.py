@@ -81,39 +81,49 @@ def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
     return status
 
 
+def online_epochs(args: argparse.Namespace, mode: str) -> int:
+    """Epochs of an online cell in ``mode``: its budget (``--budget``, or a quarter of the paper's with
+    ``--preset quarter``) in whole epochs."""
+    per_epoch = args.cycles * args.workers * args.episodes_per_worker * STEPS_PER_EPISODE
+    budget = QUARTER_BUDGETS[mode] if args.preset == "quarter" and args.budget is None else args.budget
+    return max(1, round((budget or DEFAULT_BUDGET) / per_epoch))
+
+
+def online_cell(args: argparse.Namespace, mode: str, method: str, seed: int) -> list[str]:
+    """The ``lanro-train`` options of one online cell."""
+    return [
+        "--online",
+        "--mode",
+        mode,
+        "--hindsight",
+        METHODS[method],
+        "--seed",
+        str(seed),
+        "--epochs",
+        str(online_epochs(args, mode)),
+        "--cycles",
+        str(args.cycles),
+        "--workers",
+        str(args.workers),
+        "--episodes-per-worker",
+        str(args.episodes_per_worker),
+        "--updates-per-cycle",
+        str(args.updates_per_cycle),
+        *(["--relabel-share", "fixed"] if METHODS[method] != "none" else []),
+        "--eval-episodes",
+        str(args.eval_episodes),
+    ]
+
+
 def online_grid(args: argparse.Namespace) -> list[Path]:
     """Every (mode, method, seed) online cell."""
-    per_epoch = args.cycles * args.workers * args.episodes_per_worker * STEPS_PER_EPISODE
     runs = []
     for mode in args.modes:
-        budget = QUARTER_BUDGETS[mode] if args.preset == "quarter" and args.budget is None else args.budget
-        epochs = max(1, round((budget or DEFAULT_BUDGET) / per_epoch))
+        epochs = online_epochs(args, mode)
         for method in args.methods:
             for seed in args.seeds:
                 out = args.out / "online" / f"{mode}-{method}-{seed}"
-                cell = [
-                    "--online",
-                    "--mode",
-                    mode,
-                    "--hindsight",
-                    METHODS[method],
-                    "--seed",
-                    str(seed),
-                    "--epochs",
-                    str(epochs),
-                    "--cycles",
-                    str(args.cycles),
-                    "--workers",
-                    str(args.workers),
-                    "--episodes-per-worker",
-                    str(args.episodes_per_worker),
-                    "--updates-per-cycle",
-                    str(args.updates_per_cycle),
-                    "--relabel-share",
-                    "fixed",
-                    "--eval-episodes",
-                    str(args.eval_episodes),
-                ]
+                cell = online_cell(args, mode, method, seed)
                 started = time.perf_counter()
                 status = run_cell(out, cell, epochs, "epoch")
                 kept_to = keep(out, args.results / "online" / out.name)
@@ -267,8 +277,8 @@ def report(runs: list[Path], figure: Path, title: str) -> None:
         print(f"\n(no figure: {error})")
 
 
-def main() -> None:
-    """Run the grid and print the tables."""
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, with a preset's values filled in where the option was not given."""
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -315,13 +325,19 @@ def main() -> None:
         "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 "
         "--final-episodes 200",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.results is None:
         args.results = RESULTS / ("quarter" if args.preset == "quarter" else "paper")
     if args.preset:  # options given explicitly still win
         for name, value in (SMALL if args.preset == "small" else QUARTER).items():
             if getattr(args, name) == parser.get_default(name):
                 setattr(args, name, value)
+    return args
+
+
+def main() -> None:
+    """Run the grid and print the tables."""
+    args = parse_args()
     if args.report:
         for kind, title in (
             ("online", "online (the paper's setting)"),
