@@ -142,7 +142,7 @@ def final_evaluation(run: Path, kept_to: Path, episodes: int) -> dict:
     kept beside its metrics as ``eval-final-<episodes>.json``; skipped when kept already."""
     target = kept_to / f"eval-final-{episodes}.json"
     if not target.is_file():
-        out = run / f"eval-final-{episodes}"
+        out = run.parent / f"{run.name}-eval-final-{episodes}"  # never inside the run: an input
         command = ["--policy", str(run), "--episodes", str(episodes)]
         if evaluate([*command, "--out", str(out), "--overwrite"]) != 0:
             raise SystemExit(f"evaluating {run} failed")
