@@ -28,6 +28,16 @@ RESULTS = ALL_RESULTS / "ablations"
 # the base every variant changes: lanro-train's defaults when the ablations were run (50 cycles of 2
 # episodes per worker and 30 updates, the fixed share); argparse lets a variant's option win
 BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
+# the authors' loop (16 episodes per worker per cycle) with 4x its updates and the fixed share: the
+# configuration chosen (lanro-train's defaults now, at 25 cycles per epoch)
+PAPER_LOOP_4X_FIXED = [
+    "--episodes-per-worker",
+    "16",
+    "--updates-per-cycle",
+    "120",
+    "--relabel-share",
+    "fixed",
+]
 # each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
     "base": [],
@@ -54,35 +64,10 @@ VARIANTS: dict[str, list[str]] = {
         "--batch-size",
         "512",
     ],
-    "paper-loop-4x-updates-fixed": [
-        "--episodes-per-worker",
-        "16",
-        "--updates-per-cycle",
-        "120",
-        "--relabel-share",
-        "fixed",
-    ],
+    "paper-loop-4x-updates-fixed": PAPER_LOOP_4X_FIXED,
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
-    "paper-loop-4x-updates-fixed-alpha-0.05": [
-        "--episodes-per-worker",
-        "16",
-        "--updates-per-cycle",
-        "120",
-        "--relabel-share",
-        "fixed",
-        "--alpha",
-        "0.05",
-    ],
-    "paper-loop-4x-updates-fixed-held": [
-        "--episodes-per-worker",
-        "16",
-        "--updates-per-cycle",
-        "120",
-        "--relabel-share",
-        "fixed",
-        "--relabel-reward",
-        "held",
-    ],
+    "paper-loop-4x-updates-fixed-alpha-0.05": [*PAPER_LOOP_4X_FIXED, "--alpha", "0.05"],
+    "paper-loop-4x-updates-fixed-held": [*PAPER_LOOP_4X_FIXED, "--relabel-reward", "held"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
