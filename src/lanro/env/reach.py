@@ -155,11 +155,6 @@ class NLReachTask:
         moved less than 2.5 cm in total (the goals a hindsight instruction could name at this step)."""
         return touched if self.displacement(positions) < SUCCESS_DISPLACEMENT else []
 
-    def is_success(self, touched: list[int], positions: np.ndarray) -> bool:
-        """A finger touches the goal object and the objects moved less than 2.5 cm in total."""
-        assert self.episode is not None
-        return self.episode.goal_index in self.achieved(touched, positions)
-
     def wrong_object(self, touched: list[int]) -> int | None:
         """The first non-goal object a finger touches, if any."""
         assert self.episode is not None
