@@ -43,7 +43,7 @@ STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
-SMALL = {"budget": 5_000, "cycles": 25, "episodes": 500, "offline_steps": 1_500, "eval_episodes": 20}
+SMALL = {"budget": 5_000, "cycles": 25, "episodes": [500], "offline_steps": 1_500, "eval_episodes": 20}
 # --preset quarter: a quarter of the paper's true env steps per mode, with the sample-efficient loop
 # found by the ablations (docs/results.md): 16 episodes per worker per cycle, 4x the paper's updates
 QUARTER_BUDGETS = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
@@ -54,6 +54,11 @@ QUARTER = {
     "updates_per_cycle": 120,
     "eval_episodes": 50,
     "final_episodes": 200,
+    # the offline study: datasets of two sizes from a noisy expert that aims at a wrong object in half
+    # of its episodes, 3,000 updates per cell
+    "episodes": [250, 1000],
+    "wrong_object_prob": 0.5,
+    "offline_steps": 3_000,
 }
 
 
@@ -199,71 +204,126 @@ def dataset(path: Path, command: list[str]) -> Path | None:
     return path
 
 
+def offline_datasets(args: argparse.Namespace, mode: str, episodes: int) -> dict[str, Path | None]:
+    """One mode's datasets of one size: the noisy expert's rollouts (every expert signal recorded), and
+    the same relabelled with HEIR and with HIPSS (None when the HIPSS model did not pass its gate)."""
+    data = args.out / "data"
+    raw = dataset(
+        data / f"{mode}-{episodes}-raw",
+        [
+            "collect",
+            "--mode",
+            mode,
+            "--episodes",
+            str(episodes),
+            "--policy",
+            "noisy-expert",
+            "--wrong-object-prob",
+            str(args.wrong_object_prob),
+            "--hindsight",
+            "--seed",
+            "0",
+            "--workers",
+            str(args.workers),
+        ],
+    )
+    heir = dataset(data / f"{mode}-{episodes}-heir", ["relabel", "--with", "heir", "--in", str(raw)])
+    hipss = dataset(
+        data / f"{mode}-{episodes}-hipss",
+        [
+            "relabel",
+            "--with",
+            "hipss",
+            "--in",
+            str(raw),
+            "--save-model",
+            str(args.out / "models" / f"hipss-{mode}-{episodes}"),
+            "--overwrite",
+        ],
+    )
+    return {"raw": raw, "heir": heir, "hipss": hipss}
+
+
+def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int) -> list[str]:
+    """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations."""
+    return [
+        "--offline",
+        "--dataset",
+        str(dataset_path),
+        "--steps",
+        str(args.offline_steps),
+        "--seed",
+        str(seed),
+        "--eval-every",
+        str(max(1, args.offline_steps // 3)),
+        "--eval-episodes",
+        str(args.eval_episodes),
+    ]
+
+
 def offline_grid(args: argparse.Namespace) -> list[Path]:
-    """Per mode: collect once, relabel with HEIR and HIPSS, train offline on each (per seed)."""
+    """Per mode and dataset size: collect once, relabel with HEIR and HIPSS, train offline on each
+    (per seed)."""
     runs = []
     for mode in args.modes:
-        data = args.out / "data"
-        raw = dataset(
-            data / f"{mode}-noisy",
-            [
-                "collect",
-                "--mode",
-                mode,
-                "--episodes",
-                str(args.episodes),
-                "--policy",
-                "noisy-expert",
-                "--hindsight",
-                "--seed",
-                "0",
-                "--workers",
-                str(args.workers),
-            ],
-        )
-        heir = dataset(data / f"{mode}-heir", ["relabel", "--with", "heir", "--in", str(raw)])
-        hipss = dataset(
-            data / f"{mode}-hipss",
-            [
-                "relabel",
-                "--with",
-                "hipss",
-                "--in",
-                str(raw),
-                "--save-model",
-                str(args.out / "models" / f"hipss-{mode}"),
-                "--overwrite",
-            ],
-        )
-        if hipss is None:
-            print(f"offline {mode:<10} hipss : the HIPSS model did not pass its gate; no HIPSS cells")
-        for name, path in (("raw", raw), ("heir", heir), ("hipss", hipss)):
-            if path is None:
-                continue
-            for seed in args.seeds:
-                out = args.out / "offline" / f"{mode}-{name}-{seed}"
-                cell = [
-                    "--offline",
-                    "--dataset",
-                    str(path),
-                    "--steps",
-                    str(args.offline_steps),
-                    "--seed",
-                    str(seed),
-                    "--eval-every",
-                    str(max(1, args.offline_steps // 5)),
-                    "--eval-episodes",
-                    str(args.eval_episodes),
-                ]
-                started = time.perf_counter()
-                status = run_cell(out, cell, args.offline_steps, "updates")
-                keep(out, args.results / "offline" / out.name)
-                print(
-                    f"offline {mode:<10} {name:<6} seed {seed}: {status} "
-                    f"({time.perf_counter() - started:.0f} s)"
-                )
-                runs.append(out)
+        for episodes in args.episodes:
+            datasets = offline_datasets(args, mode, episodes)
+            if datasets["hipss"] is None:
+                print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
+            for name, path in datasets.items():
+                if path is None:
+                    continue
+                for seed in args.seeds:
+                    out = args.out / "offline" / f"{mode}-{episodes}-{name}-{seed}"
+                    started = time.perf_counter()
+                    status = run_cell(out, offline_cell(args, path, seed), args.offline_steps, "updates")
+                    keep(out, args.results / "offline" / out.name)
+                    print(
+                        f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
+                        f"({time.perf_counter() - started:.0f} s)"
+                    )
+                    runs.append(out)
     return runs
+
+
+def mean_interval(values: list[float]) -> str:
+    """'mean (low to high)': the mean and its 95 % Student-t interval; the value alone for one, '-' for
+    none."""
+    if not values:
+        return "-"
+    mean = sum(values) / len(values)
+    if len(values) == 1:
+        return f"{mean:.2f}"
+    spread = (sum((v - mean) ** 2 for v in values) / (len(values) - 1)) ** 0.5
+    half = t_quantile_95(len(values) - 1) * spread / len(values) ** 0.5
+    return f"{mean:.2f} ({mean - half:.2f} to {mean + half:.2f})"
+
+
+def offline_gains(folder: Path) -> str:
+    """Markdown table of what relabelling gives offline: per mode and dataset size, each dataset's final
+    success (mean over seeds, 95 % t interval) and the gain of HEIR and HIPSS over the raw dataset,
+    paired by seed (the same seed trains on each dataset), with its interval."""
+    finals: dict[tuple[str, int], dict[str, dict[int, float]]] = {}
+    for run in kept(folder):
+        mode, episodes, name, seed = run.name.rsplit("-", 3)
+        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line]
+        finals.setdefault((mode, int(episodes)), {}).setdefault(name, {})[int(seed)] = rows[-1][
+            "eval_success"
+        ]
+
+    lines = [
+        "| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw | HIPSS - raw |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    for (mode, episodes), by_name in sorted(finals.items(), key=lambda item: (order[item[0][0]], item[0][1])):
+        raw = by_name.get("raw", {})
+        cells = [mean_interval(list(by_name.get(name, {}).values())) for name in ("raw", "heir", "hipss")]
+        for name in ("heir", "hipss"):
+            other = by_name.get(name, {})
+            cells.append(mean_interval([other[seed] - raw[seed] for seed in sorted(raw) if seed in other]))
+        lines.append(f"| {mode} | {episodes:,} | {len(raw)} | {' | '.join(cells)} |")
+    return "\n".join(lines)
 
 
 def report(runs: list[Path], figure: Path, title: str) -> None:
@@ -296,7 +356,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--episodes-per-worker", type=int, default=2, help="per worker per cycle")
     parser.add_argument("--updates-per-cycle", type=int, default=30)
     parser.add_argument("--eval-episodes", type=int, default=20)
-    parser.add_argument("--episodes", type=int, default=2000, help="episodes collected per mode (offline)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        nargs="+",
+        default=[2000],
+        help="dataset sizes: episodes collected per mode (offline; one dataset per size)",
+    )
+    parser.add_argument(
+        "--wrong-object-prob",
+        type=float,
+        default=0.25,
+        help="share of the collected episodes aimed at a wrong object (offline; --preset quarter: 0.5)",
+    )
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
     parser.add_argument(
         "--final-episodes",
@@ -323,7 +395,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
         "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 "
-        "--final-episodes 200",
+        "--final-episodes 200; offline: --episodes 250 1000 --wrong-object-prob 0.5 --offline-steps 3000",
     )
     args = parser.parse_args(argv)
     if args.results is None:
@@ -349,12 +421,17 @@ def main() -> None:
             if kind == "online" and list((args.results / kind).glob("*/eval-final-*.json")):
                 print("\n## online: the final policies\n")
                 print(final_table(args.results / kind))
+            if kind == "offline" and runs:
+                print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
+                print(offline_gains(args.results / kind))
         return
     started = time.perf_counter()
     if not args.skip_online:
         report(online_grid(args), args.out / "online.png", "online (the paper's setting)")
     if not args.skip_offline:
         report(offline_grid(args), args.out / "offline.png", "offline: raw vs HEIR vs HIPSS datasets")
+        print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
+        print(offline_gains(args.results / "offline"))
     print(f"\ntotal {time.perf_counter() - started:.0f} s")
 
 

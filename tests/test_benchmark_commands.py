@@ -44,3 +44,41 @@ def test_every_ablation_variant_is_a_valid_command(variant, hindsight):
     ):
         pytest.skip("a relabelling variant, run with hindsight only")
     accepted(online_ablations.ablation_cell("default", hindsight, variant, 0, 2, 10))
+
+
+@pytest.mark.parametrize("preset", [[], ["--preset", "small"], ["--preset", "quarter"]])
+def test_every_offline_cell_is_a_valid_command_and_records_its_mode(preset, noisy_default):
+    args = paper_experiment.parse_args(preset)
+    config = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2))
+    assert config.seed == 2 and config.steps == args.offline_steps and config.mode == "default"
+    assert config.steps // config.eval_every == 3  # three evaluations, the last at the end
+
+
+def test_the_quarter_preset_studies_two_dataset_sizes_of_a_policy_often_at_the_wrong_object():
+    args = paper_experiment.parse_args(["--preset", "quarter"])
+    assert args.episodes == [250, 1000] and args.wrong_object_prob == 0.5 and args.offline_steps == 3000
+    assert paper_experiment.parse_args(["--preset", "quarter", "--episodes", "80"]).episodes == [80]
+
+
+def kept_offline_run(folder: Path, name: str, successes: list[float]) -> None:
+    """A kept offline cell as paper_experiment writes it: its config and one metrics row per evaluation."""
+    run = folder / name
+    run.mkdir(parents=True)
+    (run / "config.json").write_text('{"trainer": "offline", "mode": "default"}')
+    rows = [f'{{"updates": {1000 * (i + 1)}, "eval_success": {s}}}' for i, s in enumerate(successes)]
+    (run / "metrics.jsonl").write_text("\n".join(rows) + "\n")
+
+
+def test_offline_gains_pair_the_seeds_and_give_a_t_interval(tmp_path):
+    for seed, (raw, heir) in enumerate([(0.5, 0.7), (0.6, 0.7), (0.4, 0.7)]):
+        kept_offline_run(tmp_path, f"default-250-raw-{seed}", [0.0, raw])
+        kept_offline_run(tmp_path, f"default-250-heir-{seed}", [0.1, heir])
+    kept_offline_run(tmp_path, "colorshape-1000-raw-0", [0.2])
+    table = paper_experiment.offline_gains(tmp_path).splitlines()
+    assert table[0].startswith("| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw")
+    default, colorshape = table[2], table[3]
+    # raw 0.5 +- 4.303 * 0.1 / sqrt(3); HEIR constant 0.7; the paired gain 0.2 with the raw spread
+    assert default == (
+        "| default | 250 | 3 | 0.50 (0.25 to 0.75) | 0.70 (0.70 to 0.70) | - | 0.20 (-0.05 to 0.45) | - |"
+    )
+    assert colorshape == "| colorshape | 1,000 | 1 | 0.20 | - | - | - | - |"

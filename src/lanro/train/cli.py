@@ -383,6 +383,7 @@ def new_config(
             seed=args.seed,
             threads=args.threads or 1,
             relabel_ratio=args.relabel_ratio,
+            mode=datasets[0].content["mode"],
             sac=sac_config(args, offline=True),
         )
         out = args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}"

@@ -33,6 +33,7 @@ class OfflineConfig:
     seed: int = 0
     threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
     relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
+    mode: str | None = None  # the datasets' mode, recorded for labels (lanro-eval --compare)
     sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=2.5))
 
     def as_dict(self) -> dict:
