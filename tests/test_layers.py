@@ -5,6 +5,7 @@ is ``train -> relabel``, and no modules import each other in a circle."""
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -53,7 +54,10 @@ def module_name(path: Path) -> str:
 
 
 def part_of(module: str) -> str:
-    """The part of the package a module belongs to: ``lanro.train.cli`` -> ``train``."""
+    """The part of the package a module belongs to: ``lanro.train.cli`` -> ``train``; the console
+    scripts' package ``lanro_entry`` (outside ``lanro``, docs/architecture.md) -> ``entry``."""
+    if module.split(".")[0] == "lanro_entry":
+        return "entry"
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else "lanro"
 
@@ -134,6 +138,17 @@ def test_every_part_of_the_package_has_a_layer():
 
 def test_imports_only_go_down_the_layers():
     assert violations(import_graph()) == []
+
+
+def test_the_console_scripts_import_nothing_of_the_package_before_their_guard():
+    """A console script imports its entry module before calling it; only a module outside ``lanro``
+    can catch the Ctrl-C that ``lanro/__init__.py`` holds back while gymnasium loads."""
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["scripts"]
+    assert {target.split(":")[0] for target in scripts.values()} == {"lanro_entry"}
+    tree = ast.parse((SOURCE / "lanro_entry" / "__init__.py").read_text(encoding="utf-8"))
+    top_level = [n for n in tree.body if isinstance(n, ast.Import | ast.ImportFrom)]
+    names = [getattr(n, "module", None) or a.name for n in top_level for a in n.names]
+    assert not [name for name in names if name.split(".")[0] == "lanro"]
 
 
 def test_no_modules_import_each_other_in_a_circle():

@@ -9,8 +9,9 @@ PyBullet loads when an environment is made.
 from lanro.atomic import signals_deferred
 from lanro.version import __version__
 
-# Ctrl-C is held back while gymnasium (and numpy) load, as in lanro.entry: an interrupt inside numpy's C
-# initialisation would leave it half-initialised
+# Ctrl-C is held back while gymnasium (and numpy) load: an interrupt inside numpy's C initialisation
+# would leave it half-initialised. It arrives as this import ends; the console scripts (lanro_entry)
+# import the package inside their guard, so there it is one line, never a traceback
 with signals_deferred():
     from lanro.env.registration import register_envs
 

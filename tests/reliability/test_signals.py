@@ -168,6 +168,43 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
     assert not (tmp_path / "x").exists()
 
 
+# Imported first (via PYTHONPATH): sends the process a Ctrl-C at the moment the package's own import
+# holds it back (while gymnasium loads to register the environments), so that it arrives as that
+# import ends, the moment a loaded machine hit by chance
+INTERRUPT_IN_PACKAGE_IMPORT = """
+import os, signal, sys
+
+
+class InterruptOnRegistration:
+    def find_spec(self, name, path=None, target=None):
+        if name == "lanro.env.registration":
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+
+sys.meta_path.insert(0, InterruptOnRegistration())
+"""
+
+
+@pytest.mark.parametrize("script", ["lanro-data", "lanro-train"])
+def test_ctrl_c_held_back_by_the_package_import_is_one_line(tmp_path, script):
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(INTERRUPT_IN_PACKAGE_IMPORT)
+    result = subprocess.run(
+        [str(Path(sys.executable).parent / script), "--help"],
+        env={**ENV, "PYTHONPATH": str(hook)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=default_sigint,
+    )
+    lines = error_lines(result.stderr)
+    assert result.returncode == 130, result.stderr
+    assert "Traceback" not in result.stderr and lines == [f"{script}: interrupted; nothing was written"]
+    assert "usage" not in result.stdout
+
+
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_swallowed_interrupt_still_stops_the_command_at_its_next_step(signum, code, capsys):
     """A library that clears the KeyboardInterrupt a signal raised cannot make the command run on."""
