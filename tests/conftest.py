@@ -17,6 +17,7 @@ from pathlib import Path
 from lanro.collect.collector import collect
 from lanro.collect.config import CollectConfig
 from lanro.env import LanroEnv, Mode  # importing lanro.env registers the ids
+from lanro.runtime.cluster import WORKER_ENV
 
 MODES = [m.value for m in Mode]
 
@@ -97,7 +98,7 @@ def ray_local(tmp_path_factory):
             include_dashboard=False,
             log_to_driver=False,
             configure_logging=False,
-            runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "LANRO_NO_PROGRESS": "1"}},
+            runtime_env={"env_vars": dict(WORKER_ENV)},  # as the commands' own sessions
         )
     yield ray
     ray.shutdown()

@@ -74,3 +74,17 @@ def test_a_private_instance_is_shut_down_cleanly(tmp_path, find_processes):
 def test_address_without_ray_backend_is_refused(tmp_path, capsys):
     assert main(["--episodes", "2", "--address", "auto", "--out", str(tmp_path / "x")]) == 2
     assert "--address needs --backend ray" in capsys.readouterr().err
+
+
+def test_the_toolkits_ray_workers_run_at_normal_priority():
+    """Ray starts workers at niceness 15, where any other work on the node starves them (docs/cluster.md);
+    a session the toolkit starts runs them at 0, as its local worker processes."""
+    script = (
+        "import os\n"
+        "from lanro.runtime.cluster import ray_session\n"
+        "with ray_session(None, num_cpus=1) as ray:\n"
+        "    print('niceness', ray.get(ray.remote(num_cpus=1)(lambda: os.nice(0)).remote()))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "niceness 0" in result.stdout.splitlines()

@@ -20,6 +20,11 @@ BACKENDS = ("local", "ray")
 LOCAL_ADDRESS = "local"
 RESTARTS = 3  # times a dead actor is restarted (and its call retried) before the work fails
 CONNECT_TIMEOUT_S = 10.0  # how long an explicit address may take to answer before it counts as unreachable
+# The environment of every Ray worker the toolkit starts: one OpenMP thread, no progress bars, and the
+# normal CPU priority. Ray starts its workers at niceness 15 by default, so that on a node with any other
+# work they barely run: with two busy processes beside it, a 2-core machine took 70 s to import torch in
+# each actor and 28 s for 6 random episodes, against 4 s and 1.5 s at niceness 0 (docs/cluster.md).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "LANRO_NO_PROGRESS": "1", "RAY_worker_niceness": "0"}
 
 
 class ClusterError(RuntimeError):
@@ -83,7 +88,7 @@ def ray_session(address: str | None, num_cpus: int | None = None) -> Iterator[Mo
     started = False
     if not ray.is_initialized():
         kwargs = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
-        env = {"env_vars": {"OMP_NUM_THREADS": "1", "LANRO_NO_PROGRESS": "1"}}
+        env = {"env_vars": dict(WORKER_ENV)}
         try:
             if address in (None, LOCAL_ADDRESS):
                 ray.init(num_cpus=num_cpus or os.cpu_count(), runtime_env=env, **kwargs)
