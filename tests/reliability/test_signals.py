@@ -21,9 +21,10 @@ from lanro.stopping import check_stop
 from lanro.train.cli import main as train
 from tests.reliability.checks import error_lines
 
-# 120 episodes in 15 shards: the signal comes after the first, with seconds of work left
-CONFIG = CollectConfig(mode="default", episodes=120, policy="mixed", seed=2, hindsight_prob=0.25)
-ARGS = ["--episodes", "120", "--policy", "mixed", "--seed", "2", "--hindsight-prob", "0.25", "--workers", "1"]
+# 48 episodes in 10 shards: the signal comes after the first, with seconds of work left (the command is
+# frozen before it is signalled, so it cannot finish first)
+CONFIG = CollectConfig(mode="default", episodes=48, policy="mixed", seed=2, hindsight_prob=0.25)
+ARGS = ["--episodes", "48", "--policy", "mixed", "--seed", "2", "--hindsight-prob", "0.25", "--workers", "1"]
 ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
 
 
@@ -280,7 +281,8 @@ def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path)
     the command prints its one line."""
     out = tmp_path / "out"
     if command == "collect":
-        argv = [*ARGS[:-2], "--workers", "2", "--out", out]
+        # 120 episodes: the group's signal is not frozen in, so the collection must last beyond it
+        argv = ["--episodes", "120", *ARGS[2:-2], "--workers", "2", "--out", out]
         module, started = "lanro.collect.cli", lambda: any((partial_dir(out) / "shards").glob("*.npz"))
     else:
         argv = ["--online", "--mode", "default", "--workers", "2", "--epochs", "5", "--cycles", "4"]
