@@ -86,6 +86,16 @@ def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
     return status
 
 
+def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
+    """Whether the repository already keeps this cell finished (``docs/results``), trained with these
+    ``settings`` (config.json fields): then the grid reuses it, so a rerun in a fresh checkout (the
+    scratch runs gone) only runs the cells that are missing."""
+    if not finished(kept_to, target, key):
+        return False
+    config = json.loads((kept_to / "config.json").read_text())
+    return all(config.get(name) == value for name, value in settings.items())
+
+
 def online_epochs(args: argparse.Namespace, mode: str) -> int:
     """Epochs of an online cell in ``mode``: its budget (``--budget``, or a quarter of the paper's with
     ``--preset quarter``) in whole epochs."""
@@ -128,10 +138,27 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
         for method in args.methods:
             for seed in args.seeds:
                 out = args.out / "online" / f"{mode}-{method}-{seed}"
-                cell = online_cell(args, mode, method, seed)
+                kept_to = args.results / "online" / out.name
+                settings = {
+                    "mode": mode,
+                    "hindsight": METHODS[method],
+                    "seed": seed,
+                    "epochs": epochs,
+                    "cycles": args.cycles,
+                    "episodes_per_worker": args.episodes_per_worker,
+                    "updates_per_cycle": args.updates_per_cycle,
+                    "eval_episodes": args.eval_episodes,
+                }
+                final = kept_to / f"eval-final-{args.final_episodes}.json"
+                if kept_finished(kept_to, epochs, "epoch", settings) and (
+                    not args.final_episodes or final.is_file()
+                ):
+                    print(f"online {mode:<10} {method:<6} seed {seed}: kept in {kept_to}")
+                    runs.append(kept_to)
+                    continue
                 started = time.perf_counter()
-                status = run_cell(out, cell, epochs, "epoch")
-                kept_to = keep(out, args.results / "online" / out.name)
+                status = run_cell(out, online_cell(args, mode, method, seed), epochs, "epoch")
+                keep(out, kept_to)
                 if args.final_episodes:
                     final_evaluation(out, kept_to, args.final_episodes)
                 print(
@@ -267,22 +294,34 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
     runs = []
     for mode in args.modes:
         for episodes in args.episodes:
+            cells = [(name, seed) for name in ("raw", "heir", "hipss") for seed in args.seeds]
+            todo = []
+            for name, seed in cells:
+                kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
+                settings = {"mode": mode, "seed": seed, "eval_episodes": args.eval_episodes}
+                if kept_finished(kept_to, args.offline_steps, "updates", settings):
+                    print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
+                    runs.append(kept_to)
+                else:
+                    todo.append((name, seed))
+            if not todo:
+                continue  # every cell kept: the datasets are not needed
             datasets = offline_datasets(args, mode, episodes)
             if datasets["hipss"] is None:
                 print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
-            for name, path in datasets.items():
+            for name, seed in todo:
+                path = datasets[name]
                 if path is None:
                     continue
-                for seed in args.seeds:
-                    out = args.out / "offline" / f"{mode}-{episodes}-{name}-{seed}"
-                    started = time.perf_counter()
-                    status = run_cell(out, offline_cell(args, path, seed), args.offline_steps, "updates")
-                    keep(out, args.results / "offline" / out.name)
-                    print(
-                        f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
-                        f"({time.perf_counter() - started:.0f} s)"
-                    )
-                    runs.append(out)
+                out = args.out / "offline" / f"{mode}-{episodes}-{name}-{seed}"
+                started = time.perf_counter()
+                status = run_cell(out, offline_cell(args, path, seed), args.offline_steps, "updates")
+                keep(out, args.results / "offline" / out.name)
+                print(
+                    f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
+                    f"({time.perf_counter() - started:.0f} s)"
+                )
+                runs.append(out)
     return runs
 
 

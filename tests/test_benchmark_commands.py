@@ -82,3 +82,13 @@ def test_offline_gains_pair_the_seeds_and_give_a_t_interval(tmp_path):
         "| default | 250 | 3 | 0.50 (0.25 to 0.75) | 0.70 (0.70 to 0.70) | - | 0.20 (-0.05 to 0.45) | - |"
     )
     assert colorshape == "| colorshape | 1,000 | 1 | 0.20 | - | - | - | - |"
+
+
+def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_same_settings(tmp_path):
+    kept_offline_run(tmp_path, "default-250-raw-0", [0.1, 0.2, 0.3])
+    (tmp_path / "default-250-raw-0" / "config.json").write_text('{"mode": "default", "seed": 0}')
+    kept = tmp_path / "default-250-raw-0"
+    assert paper_experiment.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 0})
+    assert not paper_experiment.kept_finished(kept, 4000, "updates", {"mode": "default", "seed": 0})
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 1})
+    assert not paper_experiment.kept_finished(tmp_path / "missing", 1, "updates", {})
