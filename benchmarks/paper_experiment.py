@@ -59,6 +59,7 @@ QUARTER = {
     "episodes": [250, 1000],
     "wrong_object_prob": 0.5,
     "offline_steps": 3_000,
+    "relabel_ratio": 0.25,
 }
 
 
@@ -271,8 +272,10 @@ def offline_datasets(args: argparse.Namespace, mode: str, episodes: int) -> dict
     return {"raw": raw, "heir": heir, "hipss": hipss}
 
 
-def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int) -> list[str]:
-    """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations."""
+def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabelled: bool) -> list[str]:
+    """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations; on a
+    ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
+    share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
     return [
         "--offline",
         "--dataset",
@@ -285,6 +288,7 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int) -> lis
         str(max(1, args.offline_steps // 3)),
         "--eval-episodes",
         str(args.eval_episodes),
+        *share,
     ]
 
 
@@ -298,7 +302,12 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
             todo = []
             for name, seed in cells:
                 kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
-                settings = {"mode": mode, "seed": seed, "eval_episodes": args.eval_episodes}
+                settings = {
+                    "mode": mode,
+                    "seed": seed,
+                    "eval_episodes": args.eval_episodes,
+                    "relabel_ratio": args.relabel_ratio if name != "raw" else None,
+                }
                 if kept_finished(kept_to, args.offline_steps, "updates", settings):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
                     runs.append(kept_to)
@@ -315,7 +324,8 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     continue
                 out = args.out / "offline" / f"{mode}-{episodes}-{name}-{seed}"
                 started = time.perf_counter()
-                status = run_cell(out, offline_cell(args, path, seed), args.offline_steps, "updates")
+                cell = offline_cell(args, path, seed, relabelled=name != "raw")
+                status = run_cell(out, cell, args.offline_steps, "updates")
                 keep(out, args.results / "offline" / out.name)
                 print(
                     f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
@@ -410,6 +420,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
     parser.add_argument(
+        "--relabel-ratio",
+        type=float,
+        help="offline, on the relabelled datasets: this share of every batch is relabelled (default: "
+        "uniform draws, where 2 relabelled transitions per episode are about 2 %% of a batch; --preset "
+        "quarter: 0.25, the online share)",
+    )
+    parser.add_argument(
         "--final-episodes",
         type=int,
         default=0,
@@ -434,7 +451,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
         "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 "
-        "--final-episodes 200; offline: --episodes 250 1000 --wrong-object-prob 0.5 --offline-steps 3000",
+        "--final-episodes 200; offline: --episodes 250 1000 --wrong-object-prob 0.5 --offline-steps 3000 "
+        "--relabel-ratio 0.25",
     )
     args = parser.parse_args(argv)
     if args.results is None:

@@ -49,9 +49,12 @@ def test_every_ablation_variant_is_a_valid_command(variant, hindsight):
 @pytest.mark.parametrize("preset", [[], ["--preset", "small"], ["--preset", "quarter"]])
 def test_every_offline_cell_is_a_valid_command_and_records_its_mode(preset, noisy_default):
     args = paper_experiment.parse_args(preset)
-    config = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2))
+    config = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2, relabelled=True))
     assert config.seed == 2 and config.steps == args.offline_steps and config.mode == "default"
     assert config.steps // config.eval_every == 3  # three evaluations, the last at the end
+    assert config.relabel_ratio == (0.25 if preset == ["--preset", "quarter"] else None)
+    raw = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2, relabelled=False))
+    assert raw.relabel_ratio is None  # a raw dataset has no relabelled transitions to draw
 
 
 def test_the_quarter_preset_studies_two_dataset_sizes_of_a_policy_often_at_the_wrong_object():
