@@ -38,6 +38,8 @@ from lanro.train.cli import main as train
 from results_files import RESULTS, keep, kept
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
+OFFLINE_DATASETS = {"raw": "lcsac", "heir": "heir", "hipss": "hipss"}  # offline, the method is the dataset
+DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
@@ -89,12 +91,16 @@ def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
     """Whether the repository already keeps this cell finished (``docs/results``), trained with these
-    ``settings`` (config.json fields): then the grid reuses it, so a rerun in a fresh checkout (the
-    scratch runs gone) only runs the cells that are missing."""
+    ``settings`` (config.json fields; ``dataset``: the name of its one dataset). Then the grid reuses
+    it, so a rerun in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
     if not finished(kept_to, target, key):
         return False
     config = json.loads((kept_to / "config.json").read_text())
-    return all(config.get(name) == value for name, value in settings.items())
+    expected = dict(settings)
+    dataset_name = expected.pop("dataset", None)  # offline: the dataset's name, which holds its settings
+    if dataset_name is not None and [Path(p).name for p in config.get("datasets", [])] != [dataset_name]:
+        return False
+    return all(config.get(name) == value for name, value in expected.items())
 
 
 def online_epochs(args: argparse.Namespace, mode: str) -> int:
@@ -232,12 +238,22 @@ def dataset(path: Path, command: list[str]) -> Path | None:
     return path
 
 
-def offline_datasets(args: argparse.Namespace, mode: str, episodes: int) -> dict[str, Path | None]:
-    """One mode's datasets of one size: the noisy expert's rollouts (every expert signal recorded), and
-    the same relabelled with HEIR and with HIPSS (None when the HIPSS model did not pass its gate)."""
+def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, name: str) -> str:
+    """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
+    with ``-k16`` after a relabelled one's name when ``--k`` is not lanro-relabel's default."""
+    suffix = f"-k{args.k}" if name != "raw" and args.k != DEFAULT_K else ""
+    return f"{mode}-{episodes}-{name}{suffix}"
+
+
+def offline_datasets(
+    args: argparse.Namespace, mode: str, episodes: int, needed: set[str]
+) -> dict[str, Path | None]:
+    """One mode's datasets of one size, those ``needed`` of: the noisy expert's rollouts (every expert
+    signal recorded), and the same relabelled with HEIR and with HIPSS (``--k`` transitions per
+    episode; None when the HIPSS model did not pass its gate)."""
     data = args.out / "data"
     raw = dataset(
-        data / f"{mode}-{episodes}-raw",
+        data / offline_dataset_name(args, mode, episodes, "raw"),
         [
             "collect",
             "--mode",
@@ -255,21 +271,19 @@ def offline_datasets(args: argparse.Namespace, mode: str, episodes: int) -> dict
             str(args.workers),
         ],
     )
-    heir = dataset(data / f"{mode}-{episodes}-heir", ["relabel", "--with", "heir", "--in", str(raw)])
-    hipss = dataset(
-        data / f"{mode}-{episodes}-hipss",
-        [
-            "relabel",
-            "--with",
-            "hipss",
-            "--in",
-            str(raw),
-            "--save-model",
-            str(args.out / "models" / f"hipss-{mode}-{episodes}"),
-            "--overwrite",
-        ],
-    )
-    return {"raw": raw, "heir": heir, "hipss": hipss}
+    relabel = ["relabel", "--in", str(raw), "--k", str(args.k)]
+    found: dict[str, Path | None] = {"raw": raw}
+    if "heir" in needed:
+        found["heir"] = dataset(
+            data / offline_dataset_name(args, mode, episodes, "heir"), [*relabel, "--with", "heir"]
+        )
+    if "hipss" in needed:
+        model = args.out / "models" / f"hipss-{mode}-{episodes}"
+        found["hipss"] = dataset(
+            data / offline_dataset_name(args, mode, episodes, "hipss"),
+            [*relabel, "--with", "hipss", "--save-model", str(model), "--overwrite"],
+        )
+    return found
 
 
 def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabelled: bool) -> list[str]:
@@ -298,7 +312,8 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
     runs = []
     for mode in args.modes:
         for episodes in args.episodes:
-            cells = [(name, seed) for name in ("raw", "heir", "hipss") for seed in args.seeds]
+            names = [name for name, method in OFFLINE_DATASETS.items() if method in args.methods]
+            cells = [(name, seed) for name in names for seed in args.seeds]
             todo = []
             for name, seed in cells:
                 kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
@@ -307,6 +322,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     "seed": seed,
                     "eval_episodes": args.eval_episodes,
                     "relabel_ratio": args.relabel_ratio if name != "raw" else None,
+                    "dataset": offline_dataset_name(args, mode, episodes, name),
                 }
                 if kept_finished(kept_to, args.offline_steps, "updates", settings):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
@@ -315,8 +331,8 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     todo.append((name, seed))
             if not todo:
                 continue  # every cell kept: the datasets are not needed
-            datasets = offline_datasets(args, mode, episodes)
-            if datasets["hipss"] is None:
+            datasets = offline_datasets(args, mode, episodes, {name for name, _ in todo})
+            if "hipss" in datasets and datasets["hipss"] is None:
                 print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
             for name, seed in todo:
                 path = datasets[name]
@@ -392,7 +408,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
-    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        choices=list(METHODS),
+        default=list(METHODS),
+        help="online: the learners; offline: the datasets (lcsac: the raw one)",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument(
         "--budget",
@@ -419,6 +441,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="share of the collected episodes aimed at a wrong object (offline; --preset quarter: 0.5)",
     )
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
+    parser.add_argument(
+        "--k",
+        type=int,
+        default=DEFAULT_K,
+        help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+    )
     parser.add_argument(
         "--relabel-ratio",
         type=float,

@@ -95,3 +95,14 @@ def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_sam
     assert not paper_experiment.kept_finished(kept, 4000, "updates", {"mode": "default", "seed": 0})
     assert not paper_experiment.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 1})
     assert not paper_experiment.kept_finished(tmp_path / "missing", 1, "updates", {})
+    (kept / "config.json").write_text('{"seed": 0, "datasets": ["/scratch/default-250-heir"]}')
+    assert paper_experiment.kept_finished(kept, 3000, "updates", {"seed": 0, "dataset": "default-250-heir"})
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"dataset": "default-250-heir-k16"})
+
+
+def test_relabelled_datasets_are_named_by_their_k():
+    args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16"])
+    assert paper_experiment.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
+    assert paper_experiment.offline_dataset_name(args, "shape", 250, "raw") == "shape-250-raw"
+    default = paper_experiment.parse_args([])
+    assert paper_experiment.offline_dataset_name(default, "shape", 250, "hipss") == "shape-250-hipss"
