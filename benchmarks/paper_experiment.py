@@ -28,11 +28,13 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from lanro.collect.cli import main as collect
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.eval.cli import main as evaluate
-from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_quantile_95
+from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
 from results_files import RESULTS, keep, kept
@@ -65,13 +67,19 @@ QUARTER = {
 }
 
 
-def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
-    """Whether the run's last metrics row reached the target."""
+def last_metrics(run: Path) -> dict | None:
+    """The run's last metrics row (None before its first evaluation)."""
     path = run / "metrics.jsonl"
     if not path.is_file():
-        return False
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return bool(rows) and rows[-1].get(key, 0) >= epochs_or_steps
+        return None
+    rows = [line for line in path.read_text().splitlines() if line.strip()]
+    return json.loads(rows[-1]) if rows else None
+
+
+def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
+    """Whether the run's last metrics row reached the target."""
+    last = last_metrics(run)
+    return last is not None and last.get(key, 0) >= epochs_or_steps
 
 
 def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
@@ -203,12 +211,11 @@ def final_table(folder: Path) -> str:
         "|---|---|---|---|---|",
     ]
     for (mode, method), runs in sorted(cells.items(), key=lambda item: (MODES.index(item[0][0]), item[0][1])):
-        rates = [summary["success_rate"] for _, summary in runs]
-        mean = sum(rates) / len(rates)
+        rates = np.array([summary["success_rate"] for _, summary in runs])
+        mean = float(rates.mean())
         interval = ""
         if len(rates) > 1:
-            spread = (sum((r - mean) ** 2 for r in rates) / (len(rates) - 1)) ** 0.5
-            half = t_quantile_95(len(rates) - 1) * spread / len(rates) ** 0.5
+            half = float(t_half_width_95(rates))
             interval = f" ({max(0.0, mean - half):.2f}-{min(1.0, mean + half):.2f})"
         seeds = ", ".join(
             f"s{seed} {summary['success_rate']:.2f} ({summary['success_ci95'][0]:.2f}-"
@@ -313,9 +320,8 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
     for mode in args.modes:
         for episodes in args.episodes:
             names = [name for name, method in OFFLINE_DATASETS.items() if method in args.methods]
-            cells = [(name, seed) for name in names for seed in args.seeds]
             todo = []
-            for name, seed in cells:
+            for name, seed in ((name, seed) for name in names for seed in args.seeds):
                 kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
                 settings = {
                     "mode": mode,
@@ -328,21 +334,21 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
                     runs.append(kept_to)
                 else:
-                    todo.append((name, seed))
+                    todo.append((name, seed, kept_to))
             if not todo:
                 continue  # every cell kept: the datasets are not needed
-            datasets = offline_datasets(args, mode, episodes, {name for name, _ in todo})
+            datasets = offline_datasets(args, mode, episodes, {name for name, _, _ in todo})
             if "hipss" in datasets and datasets["hipss"] is None:
                 print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
-            for name, seed in todo:
+            for name, seed, kept_to in todo:
                 path = datasets[name]
                 if path is None:
                     continue
-                out = args.out / "offline" / f"{mode}-{episodes}-{name}-{seed}"
+                out = args.out / "offline" / kept_to.name
                 started = time.perf_counter()
                 cell = offline_cell(args, path, seed, relabelled=name != "raw")
                 status = run_cell(out, cell, args.offline_steps, "updates")
-                keep(out, args.results / "offline" / out.name)
+                keep(out, kept_to)
                 print(
                     f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"
@@ -359,8 +365,7 @@ def mean_interval(values: list[float]) -> str:
     mean = sum(values) / len(values)
     if len(values) == 1:
         return f"{mean:.2f}"
-    spread = (sum((v - mean) ** 2 for v in values) / (len(values) - 1)) ** 0.5
-    half = t_quantile_95(len(values) - 1) * spread / len(values) ** 0.5
+    half = float(t_half_width_95(np.array(values)))
     return f"{mean:.2f} ({mean - half:.2f} to {mean + half:.2f})"
 
 
@@ -371,10 +376,8 @@ def offline_gains(folder: Path) -> str:
     finals: dict[tuple[str, int], dict[str, dict[int, float]]] = {}
     for run in kept(folder):
         mode, episodes, name, seed = run.name.rsplit("-", 3)
-        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line]
-        finals.setdefault((mode, int(episodes)), {}).setdefault(name, {})[int(seed)] = rows[-1][
-            "eval_success"
-        ]
+        success = last_metrics(run)["eval_success"]
+        finals.setdefault((mode, int(episodes)), {}).setdefault(name, {})[int(seed)] = success
 
     lines = [
         "| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw | HIPSS - raw |",

@@ -107,6 +107,13 @@ def t_quantile_95(degrees: int) -> float:
     )
 
 
+def t_half_width_95(values: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Half the width of the 95 % Student-t interval of the mean of ``values`` along ``axis`` (at least
+    two values)."""
+    count = values.shape[axis]
+    return t_quantile_95(count - 1) * values.std(axis=axis, ddof=1) / np.sqrt(count)
+
+
 def aggregate(curves: list[RunCurve]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """x points every run reached, the mean success there and its 95 % interval (low, high): Student's t
     over the runs when there are several, a single run's Wilson interval where it recorded one (else
@@ -116,7 +123,7 @@ def aggregate(curves: list[RunCurve]) -> tuple[np.ndarray, np.ndarray, np.ndarra
     values = np.stack([c.success[:length] for c in curves])
     mean = values.mean(axis=0)
     if len(curves) > 1:
-        half = t_quantile_95(len(curves) - 1) * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
+        half = t_half_width_95(values)
         return x, mean, np.clip(mean - half, 0.0, 1.0), np.clip(mean + half, 0.0, 1.0)
     if curves[0].interval is not None:
         return x, mean, curves[0].interval[:length, 0], curves[0].interval[:length, 1]
