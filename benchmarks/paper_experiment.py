@@ -247,9 +247,13 @@ def dataset(path: Path, command: list[str]) -> Path | None:
 
 def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, name: str) -> str:
     """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
-    with ``-k16`` after a relabelled one's name when ``--k`` is not lanro-relabel's default."""
-    suffix = f"-k{args.k}" if name != "raw" and args.k != DEFAULT_K else ""
-    return f"{mode}-{episodes}-{name}{suffix}"
+    with ``-k16`` after a relabelled one's name when ``--k`` is not lanro-relabel's default and
+    ``-held`` under the held reward rule."""
+    if name == "raw":
+        return f"{mode}-{episodes}-raw"
+    k = f"-k{args.k}" if args.k != DEFAULT_K else ""
+    rule = "-held" if args.relabel_reward == "held" else ""
+    return f"{mode}-{episodes}-{name}{k}{rule}"
 
 
 def offline_datasets(
@@ -278,7 +282,7 @@ def offline_datasets(
             str(args.workers),
         ],
     )
-    relabel = ["relabel", "--in", str(raw), "--k", str(args.k)]
+    relabel = ["relabel", "--in", str(raw), "--k", str(args.k), "--relabel-reward", args.relabel_reward]
     found: dict[str, Path | None] = {"raw": raw}
     if "heir" in needed:
         found["heir"] = dataset(
@@ -449,6 +453,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=int,
         default=DEFAULT_K,
         help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+    )
+    parser.add_argument(
+        "--relabel-reward",
+        choices=["signal", "held"],
+        default="signal",
+        help="offline: the reward rule of the relabelled datasets (lanro-relabel --relabel-reward)",
     )
     parser.add_argument(
         "--relabel-ratio",

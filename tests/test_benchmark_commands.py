@@ -100,9 +100,13 @@ def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_sam
     assert not paper_experiment.kept_finished(kept, 3000, "updates", {"dataset": "default-250-heir-k16"})
 
 
-def test_relabelled_datasets_are_named_by_their_k():
+def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
     args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16"])
     assert paper_experiment.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
     assert paper_experiment.offline_dataset_name(args, "shape", 250, "raw") == "shape-250-raw"
     default = paper_experiment.parse_args([])
     assert paper_experiment.offline_dataset_name(default, "shape", 250, "hipss") == "shape-250-hipss"
+    held = paper_experiment.parse_args(["--relabel-reward", "held", "--k", "16"])
+    name = paper_experiment.offline_dataset_name
+    assert name(held, "default", 1000, "heir") == "default-1000-heir-k16-held"
+    assert name(held, "default", 1000, "raw") == "default-1000-raw"

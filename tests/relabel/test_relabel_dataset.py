@@ -77,6 +77,7 @@ def test_provenance_metadata(mixed_colorshape, heir_dataset):
             "reward_achieved": 0.0,
             "reward_other": -0.9,
             "seed": 0,
+            "reward_rule": "signal",
             "hindsight_prob": 1.0,
         },
     }

@@ -57,4 +57,4 @@ def test_an_explicit_share_wins_over_the_preset(share):
 
 def test_the_relabel_reward_rule_is_the_papers_unless_asked():
     assert resolved().relabel_reward == "signal"
-    assert resolved("--relabel-reward", "held").sampling().reward == "held"
+    assert resolved("--relabel-reward", "held").sampling().relabel.reward_rule == "held"

@@ -63,7 +63,7 @@ def test_held_rewards_are_the_environments_rewards_for_the_relabelled_goal(env):
     held = replay.sample(
         len(rows) * 30,
         np.random.default_rng(0),
-        HindsightSampling(config, 1.0, share="fixed", reward="held"),
+        HindsightSampling(dataclasses.replace(config, reward_rule="held"), 1.0, share="fixed"),
         rows,
     )
     signal = replay.sample(
@@ -97,7 +97,10 @@ def test_episodes_without_recorded_objects_keep_the_papers_rule(env):
     config = RelabelConfig(Strategy.FUTURE, k=50)
     rows = replay.relabel_rows(replay.hindsight_sources(True, False), config, seed=0)
     batch = replay.sample(
-        500, np.random.default_rng(0), HindsightSampling(config, 1.0, share="fixed", reward="held"), rows
+        500,
+        np.random.default_rng(0),
+        HindsightSampling(dataclasses.replace(config, reward_rule="held"), 1.0, share="fixed"),
+        rows,
     )
     achieved_at = np.flatnonzero(batch.reward.numpy() == REWARD_ACHIEVED)
     assert len(achieved_at) and np.all(
@@ -107,4 +110,4 @@ def test_episodes_without_recorded_objects_keep_the_papers_rule(env):
 
 def test_an_unknown_reward_rule_is_refused():
     with pytest.raises(ValueError, match="--relabel-reward 'always'"):
-        HindsightSampling(RelabelConfig(), reward="always")
+        RelabelConfig(reward_rule="always")

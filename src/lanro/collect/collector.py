@@ -312,6 +312,7 @@ def _collect_into(
         state=ObservationLayout(Mode.parse(config.mode), config.num_objects).size,
         action=ACTION_SIZE,
         images=((config.camera, config.camera_height, config.camera_width),) if config.camera else (),
+        objects=True,
     )
     with DatasetWriter(out, shapes, collection_metadata(config), overwrite=overwrite) as writer:
         ready = {first for first, _ in plan if shard_is_intact(shard_path(shards, first))}

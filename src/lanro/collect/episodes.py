@@ -68,6 +68,12 @@ def check_shard(records: list[EpisodeRecord], config: CollectConfig, first: int,
             f"the saved shard of episodes {first}-{first + count - 1} holds other episodes: "
             "pass --overwrite to start the collection over"
         )
+    if any(record.achieved_objects is None for record in records):
+        raise DatasetError(
+            f"the saved shard of episodes {first}-{first + count - 1} was rolled out by a toolkit version "
+            "that did not record the objects each step achieved: pass --overwrite to start the "
+            "collection over"
+        )
 
 
 def run_shard(source: EpisodeSource, directory: Path, first: int, count: int, progress: Progress) -> None:

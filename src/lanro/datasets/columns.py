@@ -10,6 +10,7 @@ from lanro.datasets import schema as s
 from lanro.datasets.episode import EpisodeRecord
 
 # EpisodeRecord attribute for every per-frame array feature (images and instruction handled apart).
+OBJECT_FIELDS = {s.ACHIEVED_OBJECTS: "achieved_objects", s.WRONG_OBJECT: "wrong_objects"}
 RECORD_FIELDS = {
     s.STATE: "states",
     s.ACTION: "actions",
@@ -58,6 +59,13 @@ def record_columns(record: EpisodeRecord, features: dict[str, dict]) -> dict[str
             )
         elif name in s.RELABEL_FEATURES:
             values = _provenance(record, name)
+        elif name in OBJECT_FIELDS:
+            values = getattr(record, OBJECT_FIELDS[name])
+            if values is None:
+                raise ValueError(
+                    f"episode with seed {record.seed} does not record the objects it achieved and "
+                    f"touched ({name}): write it with Shapes(objects=False)"
+                )
         else:
             values = getattr(record, RECORD_FIELDS[name])
         columns[name] = np.ascontiguousarray(values, dtype=feature["dtype"])
@@ -90,6 +98,14 @@ def columns_record(
             "source_episode": int(columns[s.RELABEL_SOURCE_EPISODE][0]),
             "source_steps": np.asarray(columns[s.RELABEL_SOURCE_STEP], dtype=np.int64),
         }
+    objects = (
+        {
+            "achieved_objects": np.asarray(columns[s.ACHIEVED_OBJECTS], dtype=np.uint8),
+            "wrong_objects": np.asarray(columns[s.WRONG_OBJECT], dtype=np.int8),
+        }
+        if s.ACHIEVED_OBJECTS in columns
+        else {}
+    )
     return EpisodeRecord(
         seed=seed,
         instruction=task,
@@ -97,4 +113,5 @@ def columns_record(
         hindsight_instruction=hindsight_text,
         **fields,
         **provenance,
+        **objects,
     )

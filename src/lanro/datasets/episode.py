@@ -38,9 +38,9 @@ class EpisodeRecord:
     method: str = "original"
     source_episode: int = NO_STEP
     source_steps: np.ndarray | None = None  # (T,) int64
-    # Per frame, from the environment's info (rollouts only; datasets do not store them): the objects
+    # Per frame, from the environment's info (rollouts, and datasets that record them): the objects
     # whose instruction holds (bit i: object i touched while the scene is undisturbed) and the wrong
-    # object touched (its index, -1 for none). Hindsight relabelling online rewards with them.
+    # object touched (its index, -1 for none). The held reward rule of relabelling reads them.
     achieved_objects: np.ndarray | None = None  # (T,) uint8 bit mask
     wrong_objects: np.ndarray | None = None  # (T,) int8
 

@@ -41,6 +41,13 @@ WRONG_CONTACT = "next.wrong_object_contact"
 HINDSIGHT = "next.hindsight"  # the expert signal fired on this transition
 HINDSIGHT_INSTRUCTION = "next.hindsight_instruction"  # its tokens (zeros elsewhere)
 IMAGE_PREFIX = "observation.images."
+# What the environment said after each action (datasets collected before these columns existed lack
+# them): bit i of ACHIEVED_OBJECTS is set when object i's instruction holds (it is touched and the scene
+# undisturbed), WRONG_OBJECT is the index of a wrongly touched object (-1 for none). The "held" reward
+# rule of relabelling needs them (docs/relabelling.md).
+ACHIEVED_OBJECTS = "next.achieved_objects"
+WRONG_OBJECT = "next.wrong_object"
+OBJECT_FEATURES = (ACHIEVED_OBJECTS, WRONG_OBJECT)
 # Provenance of relabelled transitions (only in datasets written by lanro-relabel).
 RELABEL_METHOD = "relabel.method"  # index into METHODS
 RELABEL_SOURCE_EPISODE = "relabel.source_episode"  # episode of the parent dataset, -1 for originals
@@ -90,6 +97,7 @@ class Shapes:
     instruction: int = INSTRUCTION_LENGTH
     images: tuple[tuple[str, int, int], ...] = ()  # (camera name, height, width)
     relabel: bool = False  # whether frames carry the relabel provenance columns
+    objects: bool = False  # whether frames carry the achieved and wrong objects (OBJECT_FEATURES)
 
 
 def frame_features(shapes: Shapes) -> dict[str, dict]:
@@ -114,6 +122,9 @@ def frame_features(shapes: Shapes) -> dict[str, dict]:
         HINDSIGHT: dict(flag),
         HINDSIGHT_INSTRUCTION: dict(tokens),
     }
+    if shapes.objects:
+        features[ACHIEVED_OBJECTS] = {"dtype": "int64", "shape": [1], "names": None}
+        features[WRONG_OBJECT] = {"dtype": "int64", "shape": [1], "names": None}
     if shapes.relabel:
         features[RELABEL_METHOD] = {"dtype": "int64", "shape": [1], "names": list(METHODS)}
         features[RELABEL_SOURCE_EPISODE] = {"dtype": "int64", "shape": [1], "names": None}
@@ -154,4 +165,5 @@ def shapes_from_features(features: dict[str, dict]) -> Shapes:
         instruction=features[INSTRUCTION]["shape"][0],
         images=images,
         relabel=RELABEL_METHOD in features,
+        objects=ACHIEVED_OBJECTS in features,
     )

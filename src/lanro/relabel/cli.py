@@ -31,7 +31,14 @@ from lanro.hipss.metrics import format_metrics, instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, success_sequences
 from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
 from lanro.progress import progress_bar
-from lanro.relabel.core import DEFAULT_K, REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig, Strategy
+from lanro.relabel.core import (
+    DEFAULT_K,
+    REWARD_ACHIEVED,
+    REWARD_OTHER,
+    REWARD_RULES,
+    RelabelConfig,
+    Strategy,
+)
 from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
 from lanro.threads import torch_threads
 
@@ -87,6 +94,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     group.add_argument(
         "--reward-other", type=finite_float, default=REWARD_OTHER, help="reward at other steps"
+    )
+    group.add_argument(
+        "--relabel-reward",
+        choices=REWARD_RULES,
+        default="signal",
+        help="signal (the paper's, default): only the achieving step gets --reward-achieved; held: also "
+        "every relabelled step at which the goal's object is still touched and the scene undisturbed "
+        "(the environment's own reward for that goal; needs a dataset that records the objects each "
+        "step achieved)",
     )
     group.add_argument(
         "--seed", type=seed_value, default=0, help="seed for step choice, gating and HIPSS training"
@@ -229,10 +245,17 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         reward_achieved=args.reward_achieved,
         reward_other=args.reward_other,
         seed=args.seed,
+        reward_rule=args.relabel_reward,
     )
     out = dataset_output(args.out, data_root(args.root))
     args.out = str(out)
     source = LanroDataset(resolve(args.source, data_root(args.root)))
+    if config.reward_rule == "held" and not source.shapes.objects:
+        raise UserError(
+            f"--relabel-reward held needs the objects each step achieved, which {source.path} does not "
+            "record (it was written before datasets recorded them): collect it again, or use "
+            "--relabel-reward signal"
+        )
     if out.resolve() == source.path.resolve():
         raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")
     check_separate(out, [source.path])

@@ -19,7 +19,11 @@ An episode of length ``T`` has transitions ``0 .. T-1``; the hindsight goal was 
 Steps come back sorted. The relabelled reward is ``achieved`` at ``i = t`` and ``other`` elsewhere
 (the paper's "reduced penalty"), see :func:`relabel_rewards`; success holds at ``i = t`` only, and
 ``terminated`` marks that step only when the environment ends episodes on success, as the source
-environment would have (the online environment never does, so online it is never set).
+environment would have (the online environment never does, so online it is never set). That is the
+``signal`` reward rule (the paper's). Under the ``held`` rule, every relabelled step at which the
+relabelled goal holds as well (the object it names is touched and the scene undisturbed, as the episode
+recorded) is rewarded and marked a success like the signal step: the reward the environment itself
+would have given for that goal.
 
 Gating: HEIR keeps a recorded expert signal with probability ``hindsight_prob``, decided per episode
 from the seed (:func:`kept_by_gate`); online, the environment gates the signal itself as it records it.
@@ -35,6 +39,7 @@ import numpy as np
 DEFAULT_K = 2
 REWARD_ACHIEVED = 0.0
 REWARD_OTHER = -0.9
+REWARD_RULES = ("signal", "held")
 
 
 class Strategy(StrEnum):
@@ -68,11 +73,16 @@ class RelabelConfig:
     reward_achieved: float = REWARD_ACHIEVED
     reward_other: float = REWARD_OTHER
     seed: int = 0
+    # "signal": only the signal step achieves the relabelled goal (the paper); "held": also every step
+    # at which the goal's object is touched and the scene undisturbed (the environment's own reward)
+    reward_rule: str = "signal"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
         if self.k < 1:
             raise ValueError(f"--k must be at least 1, got {self.k}")
+        if self.reward_rule not in REWARD_RULES:
+            raise ValueError(f"--relabel-reward {self.reward_rule!r}: choose {' or '.join(REWARD_RULES)}")
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
@@ -160,6 +170,14 @@ def relabel_outcome(
         terminated=achieved & bool(terminate_on_success),
         success=achieved,
     )
+
+
+def goal_holds(achieved_objects: np.ndarray, named_object: np.ndarray | int) -> np.ndarray:
+    """Per transition, whether the goal naming ``named_object`` holds after it, read from the recorded
+    ``achieved_objects`` bit masks (False where the object is unknown, ``-1``)."""
+    named = np.asarray(named_object, dtype=np.int64)
+    bits = np.asarray(achieved_objects, dtype=np.int64) >> np.maximum(named, 0)
+    return (named >= 0) & (bits & 1).astype(bool)
 
 
 def kept_by_gate(seed: int, episode_index: int, hindsight_prob: float) -> bool:

@@ -12,7 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.core import STEPS_STREAM, RelabelConfig, episode_rng, relabel_outcome, select_steps
+from lanro.relabel.core import (
+    STEPS_STREAM,
+    RelabelConfig,
+    episode_rng,
+    goal_holds,
+    relabel_outcome,
+    select_steps,
+)
 
 
 @dataclass(frozen=True)
@@ -35,12 +42,14 @@ def relabelled_record(
     """The relabelled transitions of ``source`` as a new episode record (provenance filled in).
 
     States, actions and next states are copied from the chosen steps; the instruction, reward and
-    success flag follow the hindsight goal (success only at the achieving step). ``terminated`` marks
-    that step only when the environment ends episodes on success, as the source env would have.
+    success flag follow the hindsight goal (success at the achieving step, and under the ``held`` rule
+    wherever the goal's object is touched again, see :func:`held_steps`). ``terminated`` marks those
+    steps only when the environment ends episodes on success, as the source env would have.
     """
     rng = episode_rng(config.seed, source_index, STEPS_STREAM)
     steps = select_steps(config.strategy, hindsight.step, source.length, config.k, rng)
-    outcome = relabel_outcome(steps, hindsight.step, config, terminate_on_success)
+    holds = held_steps(source, hindsight, steps) if config.reward_rule == "held" else None
+    outcome = relabel_outcome(steps, hindsight.step, config, terminate_on_success, holds)
     return EpisodeRecord(
         seed=source.seed,
         instruction=hindsight.instruction,
@@ -60,4 +69,21 @@ def relabelled_record(
         method=method,
         source_episode=source_index,
         source_steps=steps,
+        achieved_objects=None if source.achieved_objects is None else source.achieved_objects[steps].copy(),
+        wrong_objects=None if source.wrong_objects is None else source.wrong_objects[steps].copy(),
     )
+
+
+class ObjectsNotRecorded(ValueError):
+    """The ``held`` reward rule needs the per-step objects an episode achieved, which it lacks."""
+
+
+def held_steps(source: EpisodeRecord, hindsight: Hindsight, steps: np.ndarray) -> np.ndarray:
+    """Which of ``steps`` satisfy the hindsight goal as well: the object touched at the hindsight step
+    (the one its instruction names) is touched there with the scene undisturbed, as recorded."""
+    if source.achieved_objects is None or source.wrong_objects is None:
+        raise ObjectsNotRecorded(
+            f"episode with seed {source.seed} does not record the objects each step achieved"
+        )
+    named = int(source.wrong_objects[hindsight.step])
+    return goal_holds(source.achieved_objects[steps], named)

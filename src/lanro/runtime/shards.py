@@ -26,6 +26,8 @@ ARRAY_FIELDS = (
     "hindsight",
     "hindsight_tokens",
 )
+# Saved when every record of the shard carries them (rollouts do); a shard without them loads with None.
+OPTIONAL_FIELDS = ("achieved_objects", "wrong_objects")
 
 
 def shard_path(directory: Path, first: int) -> Path:
@@ -38,6 +40,9 @@ def save_shard(path: Path, records: list[EpisodeRecord]) -> None:
     payload: dict[str, np.ndarray] = {
         name: np.concatenate([getattr(r, name) for r in records]) for name in ARRAY_FIELDS
     }
+    for name in OPTIONAL_FIELDS:
+        if all(getattr(r, name) is not None for r in records):
+            payload[name] = np.concatenate([getattr(r, name) for r in records])
     payload["lengths"] = np.array([r.length for r in records], dtype=np.int64)
     payload["seeds"] = np.array([r.seed for r in records], dtype=np.int64)
     payload["instructions"] = np.array([r.instruction for r in records], dtype=np.str_)
@@ -84,6 +89,13 @@ def shard_is_intact(path: Path) -> bool:
         return False
 
 
+def shard_has_objects(path: Path) -> bool:
+    """Whether a saved shard records the objects each step achieved and touched (shards saved before
+    those fields existed do not)."""
+    with np.load(path, allow_pickle=False) as data:
+        return all(name in data.files for name in OPTIONAL_FIELDS)
+
+
 class ShardDamaged(DatasetError):
     """A saved shard no longer matches its checksum."""
 
@@ -96,7 +108,7 @@ def load_shard(path: Path) -> list[EpisodeRecord]:
         )
     with np.load(path, allow_pickle=False) as data:
         bounds = np.concatenate([[0], np.cumsum(data["lengths"])])
-        arrays = {name: data[name] for name in ARRAY_FIELDS}
+        arrays = {name: data[name] for name in ARRAY_FIELDS + OPTIONAL_FIELDS if name in data.files}
         images = {key.split(":", 1)[1]: data[key] for key in data.files if key.startswith("image:")}
         records = []
         for i, seed in enumerate(data["seeds"]):

@@ -43,7 +43,7 @@ from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.runtime.seeds import episode_seed, evaluation_seeds
-from lanro.runtime.shards import load_shard, save_shard, shard_path
+from lanro.runtime.shards import load_shard, save_shard, shard_has_objects, shard_path
 from lanro.runtime.workers import PolicySnapshot, RolloutWorkers
 from lanro.threads import torch_threads
 from lanro.train.hipss_companion import HipssCompanion
@@ -109,10 +109,9 @@ class OnlineConfig:
     def sampling(self) -> HindsightSampling:
         """How relabelled transitions enter this run's batches."""
         return HindsightSampling(
-            RelabelConfig(self.strategy, self.k),
+            RelabelConfig(self.strategy, self.k, reward_rule=self.relabel_reward),
             self.relabel_ratio,
             share=self.relabel_share,
-            reward=self.relabel_reward,
         )
 
     @property
@@ -303,7 +302,14 @@ def write_recording(run: RunDirectory, config: OnlineConfig, sizes: Sizes) -> Pa
         config.environment(), source, "lanro-train --online --record", run=str(run.path)
     )
     with DatasetWriter(  # the path was checked when the run started: new, or a dataset to replace
-        config.record, s.Shapes(state=sizes.observation, action=sizes.action), metadata, overwrite=True
+        config.record,
+        s.Shapes(
+            state=sizes.observation,
+            action=sizes.action,
+            objects=all(shard_has_objects(shard) for shard in shards),  # false only across an upgrade
+        ),
+        metadata,
+        overwrite=True,
     ) as writer:
         for shard in shards:
             for record in load_shard(shard):

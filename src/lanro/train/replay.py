@@ -18,18 +18,25 @@ import numpy as np
 from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
 from lanro.env.language import INSTRUCTION_LENGTH
-from lanro.relabel.core import STEPS_STREAM, RelabelConfig, episode_rng, relabel_outcome, select_steps
+from lanro.relabel.core import (
+    STEPS_STREAM,
+    RelabelConfig,
+    episode_rng,
+    goal_holds,
+    relabel_outcome,
+    select_steps,
+)
 
 SHARES = ("capped", "fixed")
-REWARD_RULES = ("signal", "held")
 NO_OBJECT = -1
 
 
 @dataclass(frozen=True)
 class HindsightSampling:
     """How relabelled transitions enter batches: chosen and rewarded by ``relabel`` (the one relabelling
-    config), ``ratio`` of a batch (the reference trainer's 25 %; ``share``: always, or at most);
-    ``terminate_on_success`` as the online environment does (it never ends an episode on success)."""
+    config, its reward rule included), ``ratio`` of a batch (the reference trainer's 25 %; ``share``:
+    always, or at most); ``terminate_on_success`` as the online environment does (it never ends an
+    episode on success)."""
 
     relabel: RelabelConfig = field(default_factory=RelabelConfig)
     ratio: float = 0.25
@@ -37,16 +44,10 @@ class HindsightSampling:
     # "capped": never more relabelled slots than relabelled transitions; "fixed": always ``ratio`` of
     # the batch once any exist, drawing them repeatedly (the authors' trainer)
     share: str = "fixed"
-    # "signal": the relabelled goal is achieved at the signal step only (the paper); "held": also at
-    # every other step where the named object is touched and the scene undisturbed (the environment's
-    # own reward for that goal), where the episode's record says so
-    reward: str = "signal"
 
     def __post_init__(self) -> None:
         if self.share not in SHARES:
             raise ValueError(f"--relabel-share {self.share!r}: choose {' or '.join(SHARES)}")
-        if self.reward not in REWARD_RULES:
-            raise ValueError(f"--relabel-reward {self.reward!r}: choose {' or '.join(REWARD_RULES)}")
 
     def slots(self, batch_size: int, rows: int) -> int:
         """How many of a batch's ``batch_size`` slots are relabelled when ``rows`` transitions can be."""
@@ -272,9 +273,8 @@ class EpisodeReplay:
 
             def relabelled_outcome(frames_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 holds = None
-                if hindsight.reward == "held":
-                    bits = self.achieved[frames_k].astype(np.int64) >> np.maximum(named, 0)
-                    holds = (named >= 0) & (bits & 1).astype(bool)
+                if hindsight.relabel.reward_rule == "held":
+                    holds = goal_holds(self.achieved[frames_k], named)
                 outcome = relabel_outcome(
                     frames_k - first, signal, hindsight.relabel, hindsight.terminate_on_success, holds
                 )
