@@ -373,15 +373,22 @@ def mean_interval(values: list[float]) -> str:
     return f"{mean:.2f} ({mean - half:.2f} to {mean + half:.2f})"
 
 
+def offline_finals(folder: Path) -> dict[tuple[str, int, str], dict[int, float]]:
+    """(mode, episodes, dataset) -> seed -> final success of the offline cells kept in ``folder``."""
+    finals: dict[tuple[str, int, str], dict[int, float]] = {}
+    for run in kept(folder):
+        mode, episodes, name, seed = run.name.rsplit("-", 3)
+        finals.setdefault((mode, int(episodes), name), {})[int(seed)] = last_metrics(run)["eval_success"]
+    return finals
+
+
 def offline_gains(folder: Path) -> str:
     """Markdown table of what relabelling gives offline: per mode and dataset size, each dataset's final
     success (mean over seeds, 95 % t interval) and the gain of HEIR and HIPSS over the raw dataset,
     paired by seed (the same seed trains on each dataset), with its interval."""
     finals: dict[tuple[str, int], dict[str, dict[int, float]]] = {}
-    for run in kept(folder):
-        mode, episodes, name, seed = run.name.rsplit("-", 3)
-        success = last_metrics(run)["eval_success"]
-        finals.setdefault((mode, int(episodes)), {}).setdefault(name, {})[int(seed)] = success
+    for (mode, episodes, name), by_seed in offline_finals(folder).items():
+        finals.setdefault((mode, episodes), {})[name] = by_seed
 
     lines = [
         "| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw | HIPSS - raw |",
@@ -395,6 +402,30 @@ def offline_gains(folder: Path) -> str:
             other = by_name.get(name, {})
             cells.append(mean_interval([other[seed] - raw[seed] for seed in sorted(raw) if seed in other]))
         lines.append(f"| {mode} | {episodes:,} | {len(raw)} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
+def offline_against(folder: Path, baseline: Path) -> str:
+    """Markdown table of how the relabelled cells of ``folder`` differ from the same cells (mode, size,
+    dataset, seed) of ``baseline``, another variant of the study: the difference paired by seed, with
+    its 95 % t interval."""
+    ours, theirs = offline_finals(folder), offline_finals(baseline)
+    lines = [
+        "| mode | episodes | dataset | seeds | here | baseline | here - baseline |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    for key in sorted(ours.keys() & theirs.keys(), key=lambda k: (order[k[0]], k[1], k[2])):
+        mode, episodes, name = key
+        if name == "raw":
+            continue
+        seeds = sorted(ours[key].keys() & theirs[key].keys())
+        here, there = [ours[key][s] for s in seeds], [theirs[key][s] for s in seeds]
+        gain = mean_interval([a - b for a, b in zip(here, there, strict=True)])
+        lines.append(
+            f"| {mode} | {episodes:,} | {name.upper()} | {len(seeds)} | {mean_interval(here)} | "
+            f"{mean_interval(there)} | {gain} |"
+        )
     return "\n".join(lines)
 
 
@@ -487,6 +518,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--report", action="store_true", help="only print the tables and write the figures from --results"
     )
     parser.add_argument(
+        "--against",
+        type=Path,
+        help="with --report: also compare the offline cells with those of another results folder (a "
+        "variant of the study), paired by seed",
+    )
+    parser.add_argument(
         "--preset",
         choices=["small", "quarter"],
         help="small: --budget 5000 --cycles 25 --episodes 500 --offline-steps 1500 --eval-episodes 20; "
@@ -522,6 +559,9 @@ def main() -> None:
             if kind == "offline" and runs:
                 print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
                 print(offline_gains(args.results / kind))
+            if kind == "offline" and runs and args.against:
+                print(f"\n## offline: against {args.against} (final evaluation, paired by seed)\n")
+                print(offline_against(args.results / kind, args.against / kind))
         return
     started = time.perf_counter()
     if not args.skip_online:

@@ -87,6 +87,20 @@ def test_offline_gains_pair_the_seeds_and_give_a_t_interval(tmp_path):
     assert colorshape == "| colorshape | 1,000 | 1 | 0.20 | - | - | - | - |"
 
 
+def test_a_variant_of_the_offline_study_is_compared_cell_by_cell_with_another(tmp_path):
+    held, signal = tmp_path / "held" / "offline", tmp_path / "signal" / "offline"
+    for seed, (a, b) in enumerate([(0.6, 0.3), (0.7, 0.3), (0.5, 0.3)]):
+        kept_offline_run(held, f"default-1000-heir-{seed}", [0.1, a])
+        kept_offline_run(signal, f"default-1000-heir-{seed}", [0.2, b])
+        kept_offline_run(held, f"default-1000-raw-{seed}", [0.4])  # the same raw cells: not compared
+        kept_offline_run(signal, f"default-1000-raw-{seed}", [0.4])
+    kept_offline_run(held, "default-1000-hipss-0", [0.5])  # no counterpart in the baseline: left out
+    table = paper_experiment.offline_against(held, signal).splitlines()
+    assert table[2:] == [
+        "| default | 1,000 | HEIR | 3 | 0.60 (0.35 to 0.85) | 0.30 (0.30 to 0.30) | 0.30 (0.05 to 0.55) |"
+    ]
+
+
 def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_same_settings(tmp_path):
     kept_offline_run(tmp_path, "default-250-raw-0", [0.1, 0.2, 0.3])
     (tmp_path / "default-250-raw-0" / "config.json").write_text('{"mode": "default", "seed": 0}')

@@ -98,12 +98,13 @@ def test_a_dataset_without_the_objects_is_refused_for_the_held_rule(source, tmp_
             w.add(dataclasses.replace(source.episode(index), achieved_objects=None, wrong_objects=None))
         w.close()
     out = tmp_path / "out"
-    assert relabel("--in", old, "--out", out, "--relabel-reward", "held") == 1
-    error = capsys.readouterr().err.strip().splitlines()
-    assert len(error) == 1 and "does not record" in error[0] and "--relabel-reward signal" in error[0]
-    assert not out.exists()
+    for rule in ([], ["--relabel-reward", "held"]):  # the default, and named
+        assert relabel("--in", old, "--out", out, *rule) == 1
+        error = capsys.readouterr().err.strip().splitlines()
+        assert len(error) == 1 and "does not record" in error[0] and "--relabel-reward signal" in error[0]
+        assert not out.exists()
     # the paper's rule still relabels it
-    assert relabel("--in", old, "--out", out) == 0
+    assert relabel("--in", old, "--out", out, "--relabel-reward", "signal") == 0
     assert not LanroDataset(out).shapes.objects
 
 

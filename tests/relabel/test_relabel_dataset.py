@@ -45,10 +45,12 @@ def test_output_holds_the_originals_then_one_relabelled_episode_per_signal(mixed
         np.testing.assert_array_equal(record.states, original.states[record.source_steps])
         np.testing.assert_array_equal(record.next_states, original.next_states[record.source_steps])
         np.testing.assert_array_equal(record.actions, original.actions[record.source_steps])
-        np.testing.assert_array_equal(
-            record.rewards, np.where(record.source_steps == t, 0.0, -0.9).astype(np.float32)
-        )
-        np.testing.assert_array_equal(record.success, record.source_steps == t)
+        # the default held rule: achieved at the signal step and wherever the touched object's goal holds
+        named = int(original.wrong_objects[t])
+        holds = ((original.achieved_objects[record.source_steps] >> named) & 1).astype(bool)
+        achieved = (record.source_steps == t) | holds
+        np.testing.assert_array_equal(record.rewards, np.where(achieved, 0.0, -0.9).astype(np.float32))
+        np.testing.assert_array_equal(record.success, achieved)
 
 
 def test_per_frame_provenance_columns(mixed_colorshape, heir_dataset):
@@ -77,7 +79,7 @@ def test_provenance_metadata(mixed_colorshape, heir_dataset):
             "reward_achieved": 0.0,
             "reward_other": -0.9,
             "seed": 0,
-            "reward_rule": "signal",
+            "reward_rule": "held",
             "hindsight_prob": 1.0,
         },
     }

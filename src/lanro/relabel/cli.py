@@ -98,11 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument(
         "--relabel-reward",
         choices=REWARD_RULES,
-        default="signal",
-        help="signal (the paper's, default): only the achieving step gets --reward-achieved; held: also "
-        "every relabelled step at which the goal's object is still touched and the scene undisturbed "
-        "(the environment's own reward for that goal; needs a dataset that records the objects each "
-        "step achieved)",
+        default="held",
+        help="held (default): --reward-achieved at the achieving step and at every relabelled step at "
+        "which the goal's object is still touched and the scene undisturbed, the environment's own "
+        "reward for that goal (needs a dataset that records the objects each step achieved); signal "
+        "(the paper's): at the achieving step only (docs/relabelling.md#the-reward-rule)",
     )
     group.add_argument(
         "--seed", type=seed_value, default=0, help="seed for step choice, gating and HIPSS training"
@@ -252,9 +252,9 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     source = LanroDataset(resolve(args.source, data_root(args.root)))
     if config.reward_rule == "held" and not source.shapes.objects:
         raise UserError(
-            f"--relabel-reward held needs the objects each step achieved, which {source.path} does not "
-            "record (it was written before datasets recorded them): collect it again, or use "
-            "--relabel-reward signal"
+            f"the held reward rule (the default) needs the objects each step achieved, which {source.path} "
+            "does not record (it was written before datasets recorded them): pass --relabel-reward "
+            "signal (the paper's rule), or collect it again"
         )
     if out.resolve() == source.path.resolve():
         raise UserError("--out is the input dataset: relabelling writes a new dataset, choose another --out")
