@@ -82,11 +82,13 @@ def finished(run: Path, epochs_or_steps: int, key: str) -> bool:
     return last is not None and last.get(key, 0) >= epochs_or_steps
 
 
-def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
-    """Start, resume or skip one training run."""
-    if finished(out, target, key):
+def run_cell(out: Path, args: list[str], target: int, key: str, settings: dict) -> str:
+    """Start, resume or skip one training run: a run already in ``out`` is skipped (finished) or
+    resumed only when it was started with these ``settings``; otherwise it is started over, so a scratch
+    folder shared by two variants of the study never passes one off as the other."""
+    if kept_finished(out, target, key, settings):
         return "done before"
-    if (out / "checkpoints" / "latest" / "progress.json").is_file():
+    if (out / "checkpoints" / "latest" / "progress.json").is_file() and same_settings(out, settings):
         code = train(["--resume", str(out)])
         status = "resumed"
     else:
@@ -99,16 +101,30 @@ def run_cell(out: Path, args: list[str], target: int, key: str) -> str:
 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
     """Whether the repository already keeps this cell finished (``docs/results``), trained with these
-    ``settings`` (config.json fields; ``dataset``: the name of its one dataset). Then the grid reuses
-    it, so a rerun in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
-    if not finished(kept_to, target, key):
+    ``settings`` (config.json fields, ``sac.bc_weight`` for a nested one; ``dataset``: the name of its
+    one dataset). Then the grid reuses it, so a rerun in a fresh checkout (the scratch runs gone) only
+    runs the cells that are missing."""
+    return finished(kept_to, target, key) and same_settings(kept_to, settings)
+
+
+def same_settings(run: Path, settings: dict) -> bool:
+    """Whether the run in ``run`` was started with ``settings`` (see :func:`kept_finished`)."""
+    try:
+        config = json.loads((run / "config.json").read_text())
+    except (OSError, ValueError):
         return False
-    config = json.loads((kept_to / "config.json").read_text())
     expected = dict(settings)
     dataset_name = expected.pop("dataset", None)  # offline: the dataset's name, which holds its settings
     if dataset_name is not None and [Path(p).name for p in config.get("datasets", [])] != [dataset_name]:
         return False
-    return all(config.get(name) == value for name, value in expected.items())
+    return all(config_value(config, name) == value for name, value in expected.items())
+
+
+def config_value(config: dict, name: str) -> object:
+    """The field ``name`` of a run's config, ``a.b`` naming field ``b`` of the section ``a``."""
+    for part in name.split("."):
+        config = config.get(part) if isinstance(config, dict) else None
+    return config
 
 
 def online_epochs(args: argparse.Namespace, mode: str) -> int:
@@ -172,7 +188,7 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                     runs.append(kept_to)
                     continue
                 started = time.perf_counter()
-                status = run_cell(out, online_cell(args, mode, method, seed), epochs, "epoch")
+                status = run_cell(out, online_cell(args, mode, method, seed), epochs, "epoch", settings)
                 keep(out, kept_to)
                 if args.final_episodes:
                     final_evaluation(out, kept_to, args.final_episodes)
@@ -301,6 +317,7 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
     """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations; on a
     ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
     share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
+    normalise = ["--bc-normalise"] if args.bc_normalise else []
     return [
         "--offline",
         "--dataset",
@@ -314,6 +331,7 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
         "--eval-episodes",
         str(args.eval_episodes),
         *share,
+        *normalise,
     ]
 
 
@@ -333,6 +351,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     "eval_episodes": args.eval_episodes,
                     "relabel_ratio": args.relabel_ratio if name != "raw" else None,
                     "dataset": offline_dataset_name(args, mode, episodes, name),
+                    "sac.bc_normalise": args.bc_normalise,
                 }
                 if kept_finished(kept_to, args.offline_steps, "updates", settings):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
@@ -351,7 +370,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                 out = args.out / "offline" / kept_to.name
                 started = time.perf_counter()
                 cell = offline_cell(args, path, seed, relabelled=name != "raw")
-                status = run_cell(out, cell, args.offline_steps, "updates")
+                status = run_cell(out, cell, args.offline_steps, "updates", settings)
                 keep(out, kept_to)
                 print(
                     f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
@@ -484,6 +503,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=int,
         default=DEFAULT_K,
         help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+    )
+    parser.add_argument(
+        "--bc-normalise",
+        action="store_true",
+        help="offline: divide the SAC part of the actor loss by the batch's mean |Q| (lanro-train "
+        "--bc-normalise)",
     )
     parser.add_argument(
         "--relabel-reward",

@@ -1,6 +1,7 @@
 """The training commands the experiment scripts under ``benchmarks/`` build are ones ``lanro-train``
 accepts: every option parses and applies, so a grid cell never fails on its command line hours in."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -112,6 +113,16 @@ def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_sam
     (kept / "config.json").write_text('{"seed": 0, "datasets": ["/scratch/default-250-heir"]}')
     assert paper_experiment.kept_finished(kept, 3000, "updates", {"seed": 0, "dataset": "default-250-heir"})
     assert not paper_experiment.kept_finished(kept, 3000, "updates", {"dataset": "default-250-heir-k16"})
+    (kept / "config.json").write_text('{"seed": 0, "sac": {"bc_normalise": false}}')
+    assert paper_experiment.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": False})
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": True})
+
+
+def test_offline_cells_pass_bc_normalise_on():
+    args = paper_experiment.parse_args(["--preset", "quarter", "--bc-normalise"])
+    assert "--bc-normalise" in paper_experiment.offline_cell(args, Path("d"), 0, relabelled=False)
+    plain = paper_experiment.parse_args(["--preset", "quarter"])
+    assert "--bc-normalise" not in paper_experiment.offline_cell(plain, Path("d"), 0, relabelled=True)
 
 
 def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
@@ -124,3 +135,15 @@ def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
     name = paper_experiment.offline_dataset_name
     assert name(held, "default", 1000, "heir") == "default-1000-heir-k16-held"
     assert name(held, "default", 1000, "raw") == "default-1000-raw"
+
+
+def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(noisy_default, tmp_path):
+    out = tmp_path / "default-240-raw-0"
+    cell = ["--offline", "--dataset", str(noisy_default), "--steps", "4", "--eval-every", "4"]
+    cell += ["--eval-episodes", "1", "--seed", "0"]
+    plain = {"seed": 0, "sac.bc_normalise": False}
+    assert paper_experiment.run_cell(out, cell, 4, "updates", plain) == "ran"
+    assert paper_experiment.run_cell(out, cell, 4, "updates", plain) == "done before"
+    normalised = {"seed": 0, "sac.bc_normalise": True}
+    assert paper_experiment.run_cell(out, [*cell, "--bc-normalise"], 4, "updates", normalised) == "ran"
+    assert json.loads((out / "config.json").read_text())["sac"]["bc_normalise"] is True
