@@ -57,6 +57,12 @@ CASES = [
         "finite",
     ),
     (
+        "relabel-rule-always",
+        "relabel",
+        "--with heir --in {w}/def-small --out {o} --relabel-reward always",
+        "invalid choice",
+    ),
+    (
         "relabel-prob-2",
         "relabel",
         "--with heir --in {w}/def-small --out {o} --hindsight-prob 2",
