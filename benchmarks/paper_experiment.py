@@ -64,6 +64,7 @@ QUARTER = {
     "wrong_object_prob": 0.5,
     "offline_steps": 3_000,
     "relabel_ratio": 0.25,
+    "relabel_reward": "held",  # lanro-relabel's default: the paper's rule made relabelled data harmful
 }
 
 
@@ -513,8 +514,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--relabel-reward",
         choices=["signal", "held"],
-        default="signal",
-        help="offline: the reward rule of the relabelled datasets (lanro-relabel --relabel-reward)",
+        help="offline: the reward rule of the relabelled datasets (lanro-relabel --relabel-reward; "
+        "default signal, the paper's; --preset quarter: held)",
     )
     parser.add_argument(
         "--relabel-ratio",
@@ -555,7 +556,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "quarter: a quarter of the paper's env steps per mode (400 k / 600 k / 600 k / 1 M), "
         "--cycles 25 --episodes-per-worker 16 --updates-per-cycle 120 --eval-episodes 50 "
         "--final-episodes 200; offline: --episodes 250 1000 --wrong-object-prob 0.5 --offline-steps 3000 "
-        "--relabel-ratio 0.25",
+        "--relabel-ratio 0.25 --relabel-reward held",
     )
     args = parser.parse_args(argv)
     if args.results is None:
@@ -564,6 +565,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         for name, value in (SMALL if args.preset == "small" else QUARTER).items():
             if getattr(args, name) == parser.get_default(name):
                 setattr(args, name, value)
+    args.relabel_reward = args.relabel_reward or "signal"
     return args
 
 

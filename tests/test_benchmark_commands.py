@@ -61,6 +61,9 @@ def test_every_offline_cell_is_a_valid_command_and_records_its_mode(preset, nois
 def test_the_quarter_preset_studies_two_dataset_sizes_of_a_policy_often_at_the_wrong_object():
     args = paper_experiment.parse_args(["--preset", "quarter"])
     assert args.episodes == [250, 1000] and args.wrong_object_prob == 0.5 and args.offline_steps == 3000
+    assert args.relabel_reward == "held" and paper_experiment.parse_args([]).relabel_reward == "signal"
+    explicit = paper_experiment.parse_args(["--preset", "quarter", "--relabel-reward", "signal"])
+    assert explicit.relabel_reward == "signal"
     assert paper_experiment.parse_args(["--preset", "quarter", "--episodes", "80"]).episodes == [80]
 
 
@@ -126,7 +129,7 @@ def test_offline_cells_pass_bc_normalise_on():
 
 
 def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
-    args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16"])
+    args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16", "--relabel-reward", "signal"])
     assert paper_experiment.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
     assert paper_experiment.offline_dataset_name(args, "shape", 250, "raw") == "shape-250-raw"
     default = paper_experiment.parse_args([])
