@@ -45,6 +45,7 @@ DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
+OFFLINE_BC_WEIGHT = 2.5  # lanro-train --offline's default behaviour-cloning weight
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": [500], "offline_steps": 1_500, "eval_episodes": 20}
@@ -319,6 +320,8 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
     ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
     share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
     normalise = ["--bc-normalise"] if args.bc_normalise else []
+    if args.bc_weight is not None:
+        normalise += ["--bc-weight", str(args.bc_weight)]
     return [
         "--offline",
         "--dataset",
@@ -353,6 +356,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     "relabel_ratio": args.relabel_ratio if name != "raw" else None,
                     "dataset": offline_dataset_name(args, mode, episodes, name),
                     "sac.bc_normalise": args.bc_normalise,
+                    "sac.bc_weight": OFFLINE_BC_WEIGHT if args.bc_weight is None else args.bc_weight,
                 }
                 if kept_finished(kept_to, args.offline_steps, "updates", settings):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
@@ -504,6 +508,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=int,
         default=DEFAULT_K,
         help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+    )
+    parser.add_argument(
+        "--bc-weight",
+        type=float,
+        help=f"offline: the behaviour-cloning weight (lanro-train --bc-weight; default {OFFLINE_BC_WEIGHT}, "
+        "the offline default; TD3+BC's weighting with --bc-normalise is 0.4)",
     )
     parser.add_argument(
         "--bc-normalise",

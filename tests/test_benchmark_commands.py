@@ -126,6 +126,12 @@ def test_offline_cells_pass_bc_normalise_on():
     assert "--bc-normalise" in paper_experiment.offline_cell(args, Path("d"), 0, relabelled=False)
     plain = paper_experiment.parse_args(["--preset", "quarter"])
     assert "--bc-normalise" not in paper_experiment.offline_cell(plain, Path("d"), 0, relabelled=True)
+    td3_bc = paper_experiment.parse_args(["--bc-normalise", "--bc-weight", "0.4"])
+    assert paper_experiment.offline_cell(td3_bc, Path("d"), 0, relabelled=False)[-3:] == [
+        "--bc-normalise",
+        "--bc-weight",
+        "0.4",
+    ]
 
 
 def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
