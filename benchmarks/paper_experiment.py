@@ -430,9 +430,9 @@ def offline_gains(folder: Path) -> str:
 
 
 def offline_against(folder: Path, baseline: Path) -> str:
-    """Markdown table of how the relabelled cells of ``folder`` differ from the same cells (mode, size,
-    dataset, seed) of ``baseline``, another variant of the study: the difference paired by seed, with
-    its 95 % t interval."""
+    """Markdown table of how the cells of ``folder`` differ from the same cells (mode, size, dataset,
+    seed) of ``baseline``, another variant of the study: the difference paired by seed, with its 95 % t
+    interval (0 for cells the two variants share, such as the raw ones of two reward rules)."""
     ours, theirs = offline_finals(folder), offline_finals(baseline)
     lines = [
         "| mode | episodes | dataset | seeds | here | baseline | here - baseline |",
@@ -441,13 +441,12 @@ def offline_against(folder: Path, baseline: Path) -> str:
     order = {mode: i for i, mode in enumerate(MODES)}
     for key in sorted(ours.keys() & theirs.keys(), key=lambda k: (order[k[0]], k[1], k[2])):
         mode, episodes, name = key
-        if name == "raw":
-            continue
         seeds = sorted(ours[key].keys() & theirs[key].keys())
         here, there = [ours[key][s] for s in seeds], [theirs[key][s] for s in seeds]
         gain = mean_interval([a - b for a, b in zip(here, there, strict=True)])
+        label = name if name == "raw" else name.upper()
         lines.append(
-            f"| {mode} | {episodes:,} | {name.upper()} | {len(seeds)} | {mean_interval(here)} | "
+            f"| {mode} | {episodes:,} | {label} | {len(seeds)} | {mean_interval(here)} | "
             f"{mean_interval(there)} | {gain} |"
         )
     return "\n".join(lines)

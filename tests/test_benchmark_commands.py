@@ -96,12 +96,13 @@ def test_a_variant_of_the_offline_study_is_compared_cell_by_cell_with_another(tm
     for seed, (a, b) in enumerate([(0.6, 0.3), (0.7, 0.3), (0.5, 0.3)]):
         kept_offline_run(held, f"default-1000-heir-{seed}", [0.1, a])
         kept_offline_run(signal, f"default-1000-heir-{seed}", [0.2, b])
-        kept_offline_run(held, f"default-1000-raw-{seed}", [0.4])  # the same raw cells: not compared
+        kept_offline_run(held, f"default-1000-raw-{seed}", [0.4])  # the same raw cells: no difference
         kept_offline_run(signal, f"default-1000-raw-{seed}", [0.4])
     kept_offline_run(held, "default-1000-hipss-0", [0.5])  # no counterpart in the baseline: left out
     table = paper_experiment.offline_against(held, signal).splitlines()
     assert table[2:] == [
-        "| default | 1,000 | HEIR | 3 | 0.60 (0.35 to 0.85) | 0.30 (0.30 to 0.30) | 0.30 (0.05 to 0.55) |"
+        "| default | 1,000 | HEIR | 3 | 0.60 (0.35 to 0.85) | 0.30 (0.30 to 0.30) | 0.30 (0.05 to 0.55) |",
+        "| default | 1,000 | raw | 3 | 0.40 (0.40 to 0.40) | 0.40 (0.40 to 0.40) | 0.00 (0.00 to 0.00) |",
     ]
 
 
