@@ -37,6 +37,7 @@ from lanro.eval.cli import main as evaluate
 from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
+from lanro.train.offline import OFFLINE_BC_WEIGHT
 from results_files import RESULTS, keep, kept
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
@@ -45,7 +46,6 @@ DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
-OFFLINE_BC_WEIGHT = 2.5  # lanro-train --offline's default behaviour-cloning weight
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": [500], "offline_steps": 1_500, "eval_episodes": 20}
@@ -319,9 +319,9 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
     """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations; on a
     ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
     share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
-    normalise = ["--bc-normalise"] if args.bc_normalise else []
+    cloning = ["--bc-normalise"] if args.bc_normalise else []
     if args.bc_weight is not None:
-        normalise += ["--bc-weight", str(args.bc_weight)]
+        cloning += ["--bc-weight", str(args.bc_weight)]
     return [
         "--offline",
         "--dataset",
@@ -335,7 +335,7 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
         "--eval-episodes",
         str(args.eval_episodes),
         *share,
-        *normalise,
+        *cloning,
     ]
 
 

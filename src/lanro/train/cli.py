@@ -43,7 +43,7 @@ from lanro.relabel.core import DEFAULT_K, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
-from lanro.train.offline import OfflineConfig, train_offline
+from lanro.train.offline import OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 
 PROG = "lanro-train"
@@ -114,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--bc-weight",
         type=non_negative_float,
-        help="behaviour-cloning weight (offline default 2.5, online 0)",
+        help=f"behaviour-cloning weight (offline default {OFFLINE_BC_WEIGHT}, online 0)",
     )
     sac.add_argument(
         "--bc-normalise",
@@ -205,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     """The SAC settings from the command line."""
-    bc = args.bc_weight if args.bc_weight is not None else (2.5 if offline else 0.0)
+    bc = args.bc_weight if args.bc_weight is not None else (OFFLINE_BC_WEIGHT if offline else 0.0)
     config = SacConfig(
         gamma=args.gamma,
         actor_lr=args.lr,

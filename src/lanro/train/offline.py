@@ -21,6 +21,8 @@ from lanro.runtime.seeds import evaluation_seeds
 from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
 
+OFFLINE_BC_WEIGHT = 2.5  # behaviour cloning's weight offline, where the data is narrow (docs/training.md)
+
 
 @dataclass(frozen=True)
 class OfflineConfig:
@@ -34,7 +36,7 @@ class OfflineConfig:
     threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
     relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
     mode: str | None = None  # the datasets' mode, recorded for labels (lanro-eval --compare)
-    sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=2.5))
+    sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=OFFLINE_BC_WEIGHT))
 
     def as_dict(self) -> dict:
         """JSON-ready, for the run's config.json."""
