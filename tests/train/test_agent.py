@@ -319,3 +319,46 @@ def test_the_paper_depth_keeps_the_initial_weights():
     for name, value in plain.critics.state_dict().items():
         assert torch.equal(explicit.critics.state_dict()[name], value)
     assert not any(key.startswith("deeper") for key in plain.actor.state_dict())
+
+
+@pytest.mark.parametrize("deterministic", [False, True])
+def test_a_policy_encoding_its_instruction_once_acts_exactly_as_encoding_it_every_step(deterministic):
+    from lanro.agent.policy import AgentPolicy
+
+    trained = agent()
+    policy = AgentPolicy(trained.actor, trained.normaliser, deterministic=deterministic)
+    generator = torch.Generator().manual_seed(11)
+    rng = np.random.default_rng(5)
+    instructions = [np.array([8, 7, 3, 6]), np.array([8, 7, 5, 6])]
+    policy.reset({}, seed=11)
+    for step in range(30):
+        # the instruction switches mid-episode once: a changed instruction is encoded anew
+        observation = {
+            "observation": rng.normal(size=SIZES.observation),
+            "instruction": instructions[step >= 15],
+        }
+        obs = trained.normaliser.normalise(
+            torch.as_tensor(observation["observation"], dtype=torch.float32)[None]
+        )
+        tokens = Instructions(torch.as_tensor(observation["instruction"])[None])
+        with torch.no_grad():
+            reference = (
+                trained.actor.deterministic(obs, tokens)
+                if deterministic
+                else trained.actor.sample(obs, tokens, generator)[0]
+            )
+        np.testing.assert_array_equal(policy.act(observation), reference[0].numpy())
+    # trained between episodes: reset forgets the features, so the next action uses the new weights
+    for _ in range(20):
+        trained.update(fixed_batch())
+    policy.reset({}, seed=11)
+    generator = torch.Generator().manual_seed(11)
+    obs = trained.normaliser.normalise(torch.as_tensor(observation["observation"], dtype=torch.float32)[None])
+    with torch.no_grad():
+        tokens = Instructions(torch.as_tensor(observation["instruction"])[None])
+        reference = (
+            trained.actor.deterministic(obs, tokens)
+            if deterministic
+            else trained.actor.sample(obs, tokens, generator)[0]
+        )
+    np.testing.assert_array_equal(policy.act(observation), reference[0].numpy())

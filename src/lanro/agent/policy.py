@@ -12,24 +12,40 @@ import torch
 
 from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.agent.lcsac import Sizes
-from lanro.agent.networks import Actor, Instructions, hidden_layers_of
+from lanro.agent.networks import Actor, Instructions, LanguageFeatures, hidden_layers_of
 from lanro.agent.normaliser import ObservationNormaliser
+from lanro.agent.squashed_gaussian import squashed_sample
 from lanro.env.modes import Mode
 
 
 class AgentPolicy:
-    """Acts with an actor and a normaliser: sampled actions, or the mean with ``deterministic``."""
+    """Acts with an actor and a normaliser: sampled actions, or the mean with ``deterministic``.
+
+    The instruction's language features are encoded once per instruction and episode (an episode's
+    instruction does not change), not at every step: the same numbers, at less than half the cost of
+    an action (docs/benchmarks.md). :meth:`reset` forgets them, so a policy whose actor was trained
+    between episodes never acts on stale features."""
 
     def __init__(self, actor: Actor, normaliser: ObservationNormaliser, deterministic: bool = False) -> None:
         self.actor = actor
         self.normaliser = normaliser
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(0)
+        self._language: tuple[np.ndarray, LanguageFeatures] | None = None
 
     def reset(self, observation: dict, seed: int | None = None) -> None:
-        """Seed the action noise for the episode."""
+        """Seed the action noise for the episode (and forget the last instruction's features)."""
+        self._language = None
         if seed is not None:
             self.generator = torch.Generator().manual_seed(int(seed))
+
+    def _language_of(self, instruction: np.ndarray) -> LanguageFeatures:
+        tokens = np.asarray(instruction)
+        if self._language is None or not np.array_equal(self._language[0], tokens):
+            device = self.normaliser.device
+            batch = Instructions(torch.as_tensor(tokens, dtype=torch.int64, device=device)[None])
+            self._language = (tokens.copy(), self.actor.language(batch))
+        return self._language[1]
 
     @torch.no_grad()
     def act(self, observation: dict) -> np.ndarray:
@@ -38,13 +54,11 @@ class AgentPolicy:
         obs = self.normaliser.normalise(
             torch.as_tensor(observation["observation"], dtype=torch.float32, device=device)[None]
         )
-        tokens = Instructions(
-            torch.as_tensor(observation["instruction"], dtype=torch.int64, device=device)[None]
-        )
+        mean, log_std = self.actor.distribution_from(obs, self._language_of(observation["instruction"]))
         if self.deterministic:
-            action = self.actor.deterministic(obs, tokens)
+            action = torch.tanh(mean)
         else:
-            action = self.actor.sample(obs, tokens, self.generator)[0]
+            action = squashed_sample(mean, log_std, self.generator)[0]
         return action[0].cpu().numpy()
 
 
