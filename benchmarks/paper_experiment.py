@@ -46,6 +46,7 @@ DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
 MODES = ("default", "color", "shape", "colorshape")
 STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
+WRONG_OBJECT_PROB = 0.5  # the noisy expert aims at a wrong object in half of its collected episodes
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": [500], "offline_steps": 1_500, "eval_episodes": 20}
@@ -62,7 +63,7 @@ QUARTER = {
     # the offline study: datasets of two sizes from a noisy expert that aims at a wrong object in half
     # of its episodes, 3,000 updates per cell
     "episodes": [250, 1000],
-    "wrong_object_prob": 0.5,
+    "wrong_object_prob": WRONG_OBJECT_PROB,
     "offline_steps": 3_000,
     "relabel_ratio": 0.25,
     "relabel_reward": "held",  # lanro-relabel's default: the paper's rule made relabelled data harmful
@@ -265,13 +266,16 @@ def dataset(path: Path, command: list[str]) -> Path | None:
 
 def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, name: str) -> str:
     """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
-    with ``-k16`` after a relabelled one's name when ``--k`` is not lanro-relabel's default and
-    ``-held`` under the held reward rule."""
+    with ``-w0.9`` when the noisy expert aims at a wrong object in another share of its episodes than
+    half, and after a relabelled one's name ``-k16`` when ``--k`` is not lanro-relabel's default and
+    ``-held`` under the held reward rule. Datasets (and the cells trained on them) are told apart by
+    these names alone."""
+    share = f"-w{args.wrong_object_prob:g}" if args.wrong_object_prob != WRONG_OBJECT_PROB else ""
     if name == "raw":
-        return f"{mode}-{episodes}-raw"
+        return f"{mode}-{episodes}-raw{share}"
     k = f"-k{args.k}" if args.k != DEFAULT_K else ""
     rule = "-held" if args.relabel_reward == "held" else ""
-    return f"{mode}-{episodes}-{name}{k}{rule}"
+    return f"{mode}-{episodes}-{name}{share}{k}{rule}"
 
 
 def offline_datasets(
@@ -498,8 +502,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--wrong-object-prob",
         type=float,
-        default=0.25,
-        help="share of the collected episodes aimed at a wrong object (offline; --preset quarter: 0.5)",
+        default=WRONG_OBJECT_PROB,
+        help="share of the collected episodes aimed at a wrong object (offline; another share than 0.5 "
+        "names the datasets, e.g. default-1000-raw-w0.9)",
     )
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
     parser.add_argument(

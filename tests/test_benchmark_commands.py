@@ -147,6 +147,17 @@ def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
     assert name(held, "default", 1000, "raw") == "default-1000-raw"
 
 
+def test_datasets_of_another_wrong_object_share_are_named_apart():
+    name = paper_experiment.offline_dataset_name
+    mostly_wrong = paper_experiment.parse_args(["--preset", "quarter", "--wrong-object-prob", "0.9"])
+    assert name(mostly_wrong, "default", 1000, "raw") == "default-1000-raw-w0.9"
+    assert name(mostly_wrong, "default", 1000, "hipss") == "default-1000-hipss-w0.9-held"
+    assert (
+        name(paper_experiment.parse_args(["--preset", "quarter"]), "default", 1000, "raw")
+        == "default-1000-raw"
+    )
+
+
 def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(noisy_default, tmp_path):
     out = tmp_path / "default-240-raw-0"
     cell = ["--offline", "--dataset", str(noisy_default), "--steps", "4", "--eval-every", "4"]
