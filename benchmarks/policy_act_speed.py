@@ -21,6 +21,7 @@ from lanro.agent.networks import Instructions
 from lanro.agent.policy import AgentPolicy
 from lanro.env import LanroEnv
 from lanro.env.robot import ACTION_SIZE
+from workloads import median_interval
 
 EPISODE_STEPS = 50
 
@@ -72,12 +73,6 @@ def time_policy(policy, observations: list[dict]) -> tuple[float, np.ndarray]:
     return time.perf_counter() - start, np.stack(actions)
 
 
-def bootstrap_median(ratios: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
-    """95 % bootstrap interval of the median."""
-    medians = np.median(rng.choice(ratios, size=(2000, len(ratios))), axis=1)
-    return float(np.percentile(medians, 2.5)), float(np.percentile(medians, 97.5))
-
-
 def main() -> None:
     """Run the comparison and print it."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -105,7 +100,7 @@ def main() -> None:
         per_step.append(seconds_ref / len(observations))
         once.append(seconds_once / len(observations))
     ratios = np.array(per_step) / np.array(once)
-    low, high = bootstrap_median(ratios, np.random.default_rng(0))
+    low, high = median_interval(ratios)
     print(f"mode {args.mode}, {args.steps} actions x {args.rounds} rounds, actions identical")
     print(f"encoded every step:  {1e3 * min(per_step):.3f} ms per action (best round)")
     print(f"encoded once:        {1e3 * min(once):.3f} ms per action (best round)")

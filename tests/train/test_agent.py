@@ -321,6 +321,16 @@ def test_the_paper_depth_keeps_the_initial_weights():
     assert not any(key.startswith("deeper") for key in plain.actor.state_dict())
 
 
+def per_step_action(trained, observation, deterministic, generator):
+    """The action of the policy as it was: the instruction encoded anew for this step."""
+    obs = trained.normaliser.normalise(torch.as_tensor(observation["observation"], dtype=torch.float32)[None])
+    tokens = Instructions(torch.as_tensor(observation["instruction"])[None])
+    with torch.no_grad():
+        if deterministic:
+            return trained.actor.deterministic(obs, tokens)[0].numpy()
+        return trained.actor.sample(obs, tokens, generator)[0][0].numpy()
+
+
 @pytest.mark.parametrize("deterministic", [False, True])
 def test_a_policy_encoding_its_instruction_once_acts_exactly_as_encoding_it_every_step(deterministic):
     from lanro.agent.policy import AgentPolicy
@@ -337,28 +347,11 @@ def test_a_policy_encoding_its_instruction_once_acts_exactly_as_encoding_it_ever
             "observation": rng.normal(size=SIZES.observation),
             "instruction": instructions[step >= 15],
         }
-        obs = trained.normaliser.normalise(
-            torch.as_tensor(observation["observation"], dtype=torch.float32)[None]
-        )
-        tokens = Instructions(torch.as_tensor(observation["instruction"])[None])
-        with torch.no_grad():
-            reference = (
-                trained.actor.deterministic(obs, tokens)
-                if deterministic
-                else trained.actor.sample(obs, tokens, generator)[0]
-            )
-        np.testing.assert_array_equal(policy.act(observation), reference[0].numpy())
+        expected = per_step_action(trained, observation, deterministic, generator)
+        np.testing.assert_array_equal(policy.act(observation), expected)
     # trained between episodes: reset forgets the features, so the next action uses the new weights
     for _ in range(20):
         trained.update(fixed_batch())
     policy.reset({}, seed=11)
-    generator = torch.Generator().manual_seed(11)
-    obs = trained.normaliser.normalise(torch.as_tensor(observation["observation"], dtype=torch.float32)[None])
-    with torch.no_grad():
-        tokens = Instructions(torch.as_tensor(observation["instruction"])[None])
-        reference = (
-            trained.actor.deterministic(obs, tokens)
-            if deterministic
-            else trained.actor.sample(obs, tokens, generator)[0]
-        )
-    np.testing.assert_array_equal(policy.act(observation), reference[0].numpy())
+    expected = per_step_action(trained, observation, deterministic, torch.Generator().manual_seed(11))
+    np.testing.assert_array_equal(policy.act(observation), expected)
