@@ -35,6 +35,7 @@ from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.eval.cli import main as evaluate
 from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
+from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
 from lanro.train.offline import OFFLINE_BC_WEIGHT
@@ -245,14 +246,20 @@ def final_table(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def is_dataset(path: Path) -> bool:
+    """Whether ``path`` holds a complete, valid dataset (one interrupted while written does not)."""
+    try:
+        LanroDataset(path)
+        return True
+    except DatasetError:
+        return False
+
+
 def dataset(path: Path, command: list[str]) -> Path | None:
     """Create a dataset with ``command`` unless a valid one is already there; None when HIPSS did not
     pass its gate (too few successful episodes to learn from)."""
-    try:
-        LanroDataset(path)
+    if is_dataset(path):
         return path
-    except DatasetError:
-        pass
     if command[0] == "collect":
         code = collect([*command[1:], "--out", str(path), "--overwrite"])
     else:
@@ -267,15 +274,43 @@ def dataset(path: Path, command: list[str]) -> Path | None:
 def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, name: str) -> str:
     """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
     with ``-w0.9`` when the noisy expert aims at a wrong object in another share of its episodes than
-    half, and after a relabelled one's name ``-k16`` when ``--k`` is not lanro-relabel's default and
-    ``-held`` under the held reward rule. Datasets (and the cells trained on them) are told apart by
-    these names alone."""
+    half, and after a relabelled one's name ``-k16`` when ``--k`` is not lanro-relabel's default,
+    ``-held`` under the held reward rule, and after a HIPSS one's ``-model0.5`` when its model was
+    trained on the dataset of another share (``--hipss-model-share``). Datasets (and the cells trained
+    on them) are told apart by these names alone."""
     share = f"-w{args.wrong_object_prob:g}" if args.wrong_object_prob != WRONG_OBJECT_PROB else ""
     if name == "raw":
         return f"{mode}-{episodes}-raw{share}"
     k = f"-k{args.k}" if args.k != DEFAULT_K else ""
     rule = "-held" if args.relabel_reward == "held" else ""
-    return f"{mode}-{episodes}-{name}{share}{k}{rule}"
+    model = f"-model{borrowed_share(args):g}" if name == "hipss" and borrowed_share(args) is not None else ""
+    return f"{mode}-{episodes}-{name}{share}{k}{rule}{model}"
+
+
+def borrowed_share(args: argparse.Namespace) -> float | None:
+    """The wrong-object share of the dataset whose HIPSS model relabels the study's HIPSS dataset, where
+    that is not the study's own dataset (``--hipss-model-share``); None where the study trains its
+    own."""
+    share = args.hipss_model_share
+    return None if share is None or share == args.wrong_object_prob else share
+
+
+def hipss_model(args: argparse.Namespace, mode: str, episodes: int) -> Path | None:
+    """The HIPSS model trained on the mode's dataset of this size at the wrong-object share
+    ``--hipss-model-share``, trained (with that dataset collected and relabelled) where it is not there
+    yet; None when it did not pass its gate. A dataset with few successes gives its own model too few
+    episodes to learn from; one collected with more of them teaches a model that labels it."""
+    lender = argparse.Namespace(**{**vars(args), "wrong_object_prob": borrowed_share(args)})
+    lender.hipss_model_share = None
+    model = args.out / "models" / f"hipss-{offline_dataset_name(lender, mode, episodes, 'raw')}"
+    try:
+        load_checkpoint(model)
+        return model
+    except CheckpointError:
+        pass
+    if offline_datasets(lender, mode, episodes, {"hipss"})["hipss"] is None:
+        return None
+    return model
 
 
 def offline_datasets(
@@ -283,7 +318,8 @@ def offline_datasets(
 ) -> dict[str, Path | None]:
     """One mode's datasets of one size, those ``needed`` of: the noisy expert's rollouts (every expert
     signal recorded), and the same relabelled with HEIR and with HIPSS (``--k`` transitions per
-    episode; None when the HIPSS model did not pass its gate)."""
+    episode; the HIPSS model trained on this dataset, or with ``--hipss-model-share`` on another share's;
+    None when the HIPSS model did not pass its gate)."""
     data = args.out / "data"
     raw = dataset(
         data / offline_dataset_name(args, mode, episodes, "raw"),
@@ -311,11 +347,21 @@ def offline_datasets(
             data / offline_dataset_name(args, mode, episodes, "heir"), [*relabel, "--with", "heir"]
         )
     if "hipss" in needed:
-        model = args.out / "models" / f"hipss-{mode}-{episodes}"
-        found["hipss"] = dataset(
-            data / offline_dataset_name(args, mode, episodes, "hipss"),
-            [*relabel, "--with", "hipss", "--save-model", str(model), "--overwrite"],
-        )
+        hipss = data / offline_dataset_name(args, mode, episodes, "hipss")
+        if borrowed_share(args) is None:  # the model learns from this dataset, named after it
+            model = args.out / "models" / f"hipss-{raw.name}"
+            found["hipss"] = dataset(
+                hipss, [*relabel, "--with", "hipss", "--save-model", str(model), "--overwrite"]
+            )
+        elif is_dataset(hipss):
+            found["hipss"] = hipss
+        else:
+            model = hipss_model(args, mode, episodes)
+            found["hipss"] = (
+                None
+                if model is None
+                else dataset(hipss, [*relabel, "--with", "hipss", "--model", str(model)])
+            )
     return found
 
 
@@ -505,6 +551,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=WRONG_OBJECT_PROB,
         help="share of the collected episodes aimed at a wrong object (offline; another share than 0.5 "
         "names the datasets, e.g. default-1000-raw-w0.9)",
+    )
+    parser.add_argument(
+        "--hipss-model-share",
+        type=float,
+        help="offline: relabel the HIPSS dataset with the model trained on the same mode's dataset of "
+        "this wrong-object share (collected and relabelled when missing; datasets named "
+        "...-hipss-w0.9-held-model0.5), for a dataset whose few successes teach its own model too little",
     )
     parser.add_argument("--offline-steps", type=int, default=5000, help="updates per offline cell")
     parser.add_argument(

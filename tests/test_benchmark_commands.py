@@ -2,12 +2,15 @@
 accepts: every option parses and applies, so a grid cell never fails on its command line hours in."""
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
 import pytest
 
 from lanro.commands import given_options
+from lanro.datasets.reader import LanroDataset
+from lanro.hipss.checkpoint import load_checkpoint
 from lanro.train.cli import build_parser, check_options, new_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -156,6 +159,56 @@ def test_datasets_of_another_wrong_object_share_are_named_apart():
         name(paper_experiment.parse_args(["--preset", "quarter"]), "default", 1000, "raw")
         == "default-1000-raw"
     )
+
+
+def test_a_hipss_dataset_relabelled_with_another_shares_model_is_named_by_it():
+    name = paper_experiment.offline_dataset_name
+    args = ["--preset", "quarter", "--wrong-object-prob", "0.9", "--hipss-model-share", "0.5"]
+    borrowing = paper_experiment.parse_args(args)
+    assert name(borrowing, "shape", 1000, "hipss") == "shape-1000-hipss-w0.9-held-model0.5"
+    assert name(borrowing, "shape", 1000, "heir") == "shape-1000-heir-w0.9-held"  # HEIR has no model
+    own = paper_experiment.parse_args(["--preset", "quarter", "--hipss-model-share", "0.5"])
+    assert name(own, "shape", 1000, "hipss") == "shape-1000-hipss-held"  # the study's own model
+
+
+def test_the_grid_relabels_a_few_successes_dataset_with_the_model_of_another_share(
+    noisy_default, default_hipss_model, tmp_path
+):
+    """The HIPSS dataset of a study at one wrong-object share is relabelled by the model the grid
+    trained on (and keeps under the name of) the dataset of the share given by --hipss-model-share,
+    without training one on the studied dataset; the dataset's provenance names that model."""
+    args = paper_experiment.parse_args(
+        [
+            "--preset",
+            "quarter",
+            "--wrong-object-prob",
+            "0.9",
+            "--hipss-model-share",
+            "0.5",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    episodes = LanroDataset(noisy_default).num_episodes
+    (tmp_path / "data").mkdir()
+    studied = tmp_path / "data" / paper_experiment.offline_dataset_name(args, "default", episodes, "raw")
+    shutil.copytree(noisy_default, studied)  # the dataset of the study, as if collected at 0.9
+    lender = tmp_path / "models" / f"hipss-default-{episodes}-raw"  # the model of the 0.5 dataset
+    shutil.copytree(default_hipss_model, lender)
+    found = paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+    assert found["raw"] == studied
+    assert found["hipss"].name == f"default-{episodes}-hipss-w0.9-held-model0.5"
+    relabelled = LanroDataset(found["hipss"])
+    assert relabelled.content["source"]["model"]["fingerprint"] == load_checkpoint(lender).fingerprint
+    assert relabelled.num_episodes > LanroDataset(studied).num_episodes
+    assert sorted(p.name for p in (tmp_path / "models").iterdir()) == [lender.name]  # none trained
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == sorted(
+        [studied.name, found["hipss"].name]
+    )
+    written = {f: f.stat().st_mtime_ns for f in found["hipss"].rglob("*")}
+    again = paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+    assert again["hipss"] == found["hipss"]
+    assert {f: f.stat().st_mtime_ns for f in found["hipss"].rglob("*")} == written  # kept, not rewritten
 
 
 def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(noisy_default, tmp_path):
