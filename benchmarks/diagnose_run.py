@@ -60,9 +60,10 @@ def replay_report(agent, replay: Path) -> None:
     )
 
 
-def direction_report(agent, count: int) -> None:
-    """Which direction the critic values at states five steps after the start."""
-    env = LanroEnv(mode="default")
+def direction_report(agent, mode: str, count: int) -> None:
+    """Which direction the critic values at states five steps after the start, in the run's ``mode``
+    (with more than two objects, "other" is the best of the other objects)."""
+    env = LanroEnv(mode=mode)
     layout, language = env.layout, env.language
     rows = []
     for seed in range(count):
@@ -73,15 +74,22 @@ def direction_report(agent, count: int) -> None:
         directions = {}
         for index in range(layout.num_objects):
             towards = layout.object_position(observation, index) - observation[:3]
-            directions["named" if index == goal else "other"] = towards / np.linalg.norm(towards)
+            directions["named" if index == goal else f"other {index}"] = towards / np.linalg.norm(towards)
         directions |= {"up": np.array([0.0, 0.0, 1.0]), "zero": np.zeros(3)}
-        q = q_values(
-            agent,
-            np.repeat(observation[None], len(directions), 0),
-            np.stack(list(directions.values())),
-            np.repeat(obs["instruction"][None], len(directions), 0),
+        q = dict(
+            zip(
+                directions,
+                q_values(
+                    agent,
+                    np.repeat(observation[None], len(directions), 0),
+                    np.stack(list(directions.values())),
+                    np.repeat(obs["instruction"][None], len(directions), 0),
+                ),
+                strict=True,
+            )
         )
-        rows.append(dict(zip(directions, q, strict=True)))
+        others = [value for key, value in q.items() if key.startswith("other")]
+        rows.append({"named": q["named"], "other": max(others), "up": q["up"], "zero": q["zero"]})
     means = ", ".join(f"{key} {np.mean([row[key] for row in rows]):.2f}" for key in rows[0])
     prefers = np.mean([row["named"] > row["other"] for row in rows])
     print(f"  Q of a unit action: {means}; prefers the named object in {prefers:.2f} of {count} states")
@@ -110,7 +118,8 @@ def main() -> None:
     agent, _ = load_agent(args.run / "checkpoints" / "latest" / "agent")
     print(f"{args.run}:")
     replay_report(agent, args.run / "checkpoints" / "latest" / "replay")
-    direction_report(agent, args.states)
+    mode = json.loads((args.run / "config.json").read_text())["mode"]
+    direction_report(agent, mode, args.states)
 
 
 if __name__ == "__main__":
