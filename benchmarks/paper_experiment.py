@@ -389,6 +389,21 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
     ]
 
 
+def offline_settings(args: argparse.Namespace, mode: str, episodes: int, name: str, seed: int) -> dict:
+    """The settings an offline cell is kept (and resumed) under (see :func:`kept_finished`): its
+    updates, seed, evaluation, relabelled share, behaviour cloning and its dataset's name."""
+    return {
+        "mode": mode,
+        "seed": seed,
+        "steps": args.offline_steps,
+        "eval_episodes": args.eval_episodes,
+        "relabel_ratio": args.relabel_ratio if name != "raw" else None,
+        "dataset": offline_dataset_name(args, mode, episodes, name),
+        "sac.bc_normalise": args.bc_normalise,
+        "sac.bc_weight": OFFLINE_BC_WEIGHT if args.bc_weight is None else args.bc_weight,
+    }
+
+
 def offline_grid(args: argparse.Namespace) -> list[Path]:
     """Per mode and dataset size: collect once, relabel with HEIR and HIPSS, train offline on each
     (per seed)."""
@@ -399,15 +414,7 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
             todo = []
             for name, seed in ((name, seed) for name in names for seed in args.seeds):
                 kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
-                settings = {
-                    "mode": mode,
-                    "seed": seed,
-                    "eval_episodes": args.eval_episodes,
-                    "relabel_ratio": args.relabel_ratio if name != "raw" else None,
-                    "dataset": offline_dataset_name(args, mode, episodes, name),
-                    "sac.bc_normalise": args.bc_normalise,
-                    "sac.bc_weight": OFFLINE_BC_WEIGHT if args.bc_weight is None else args.bc_weight,
-                }
+                settings = offline_settings(args, mode, episodes, name, seed)
                 if kept_finished(kept_to, args.offline_steps, "updates", settings):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
                     runs.append(kept_to)

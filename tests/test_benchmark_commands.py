@@ -211,6 +211,23 @@ def test_the_grid_relabels_a_few_successes_dataset_with_the_model_of_another_sha
     assert {f: f.stat().st_mtime_ns for f in found["hipss"].rglob("*")} == written  # kept, not rewritten
 
 
+def test_a_kept_offline_cell_is_reused_only_by_a_study_of_its_own_length():
+    """A cell kept with 3,000 updates is not passed off (nor resumed) as one of a longer study."""
+    kept_cell = paper_experiment.RESULTS / "quarter" / "offline-w0.9" / "offline" / "default-1000-raw-0"
+    study = ["--preset", "quarter", "--wrong-object-prob", "0.9"]
+    same = paper_experiment.parse_args(study)
+    longer = paper_experiment.parse_args([*study, "--offline-steps", "15000"])
+    assert paper_experiment.same_settings(
+        kept_cell, paper_experiment.offline_settings(same, "default", 1000, "raw", 0)
+    )
+    assert not paper_experiment.same_settings(
+        kept_cell, paper_experiment.offline_settings(longer, "default", 1000, "raw", 0)
+    )
+    assert not paper_experiment.same_settings(
+        kept_cell, paper_experiment.offline_settings(same, "default", 1000, "raw", 1)
+    )
+
+
 def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(noisy_default, tmp_path):
     out = tmp_path / "default-240-raw-0"
     cell = ["--offline", "--dataset", str(noisy_default), "--steps", "4", "--eval-every", "4"]
