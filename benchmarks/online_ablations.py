@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from paper_experiment import run_cell
+from paper_experiment import final_evaluation, run_cell
 from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
@@ -68,6 +68,9 @@ VARIANTS: dict[str, list[str]] = {
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
     "paper-loop-4x-updates-fixed-alpha-0.05": [*PAPER_LOOP_4X_FIXED, "--alpha", "0.05"],
     "paper-loop-4x-updates-fixed-held": [*PAPER_LOOP_4X_FIXED, "--relabel-reward", "held"],
+    # the grid's cells (benchmarks/paper_experiment.py --preset quarter: 25 cycles, 40,000 env steps per
+    # epoch) with relabelled goals rewarded wherever they hold
+    "quarter-held": ["--cycles", "25", *PAPER_LOOP_4X_FIXED, "--relabel-reward", "held"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
@@ -150,6 +153,13 @@ def main() -> None:
         help="epochs (10,000 env steps each by default; 80,000 in the paper loop)",
     )
     parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        default=0,
+        help="evaluate every finished run's final policy on this many episodes (0: not), kept beside its "
+        "metrics as eval-final-N.json",
+    )
     parser.add_argument("--out", type=Path, default=Path("ablation-runs"))
     parser.add_argument("--report", action="store_true", help="only print the report of the copied runs")
     args = parser.parse_args()
@@ -161,8 +171,16 @@ def main() -> None:
                     args.mode, args.hindsight, variant, seed, args.epochs, args.eval_episodes
                 )
                 started = time.perf_counter()
-                status = run_cell(args.out / name, cell, args.epochs, "epoch")
+                settings = {
+                    "mode": args.mode,
+                    "hindsight": args.hindsight,
+                    "seed": seed,
+                    "epochs": args.epochs,
+                }
+                status = run_cell(args.out / name, cell, args.epochs, "epoch", settings)
                 keep(args.out / name, RESULTS / name)
+                if args.final_episodes:
+                    final_evaluation(args.out / name, RESULTS / name, args.final_episodes)
                 print(f"{name}: {status} ({time.perf_counter() - started:.0f} s)", flush=True)
     report()
 
