@@ -442,16 +442,19 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
     return runs
 
 
-def mean_interval(values: list[float]) -> str:
-    """'mean (low to high)': the mean and its 95 % Student-t interval; the value alone for one, '-' for
-    none."""
+def mean_interval(values: list[float], rate: bool = False) -> str:
+    """'mean (low to high)': the mean and its 95 % Student-t interval, kept within 0 and 1 for a
+    success ``rate`` (a difference of rates is not); the value alone for one, '-' for none."""
     if not values:
         return "-"
     mean = sum(values) / len(values)
     if len(values) == 1:
         return f"{mean:.2f}"
     half = float(t_half_width_95(np.array(values)))
-    return f"{mean:.2f} ({mean - half:.2f} to {mean + half:.2f})"
+    low, high = mean - half, mean + half
+    if rate:
+        low, high = max(0.0, low), min(1.0, high)
+    return f"{mean:.2f} ({low:.2f} to {high:.2f})"
 
 
 def offline_finals(folder: Path) -> dict[tuple[str, int, str], dict[int, float]]:
@@ -478,7 +481,10 @@ def offline_gains(folder: Path) -> str:
     order = {mode: i for i, mode in enumerate(MODES)}
     for (mode, episodes), by_name in sorted(finals.items(), key=lambda item: (order[item[0][0]], item[0][1])):
         raw = by_name.get("raw", {})
-        cells = [mean_interval(list(by_name.get(name, {}).values())) for name in ("raw", "heir", "hipss")]
+        cells = [
+            mean_interval(list(by_name.get(name, {}).values()), rate=True)
+            for name in ("raw", "heir", "hipss")
+        ]
         for name in ("heir", "hipss"):
             other = by_name.get(name, {})
             cells.append(mean_interval([other[seed] - raw[seed] for seed in sorted(raw) if seed in other]))
@@ -503,8 +509,8 @@ def offline_against(folder: Path, baseline: Path) -> str:
         gain = mean_interval([a - b for a, b in zip(here, there, strict=True)])
         label = name if name == "raw" else name.upper()
         lines.append(
-            f"| {mode} | {episodes:,} | {label} | {len(seeds)} | {mean_interval(here)} | "
-            f"{mean_interval(there)} | {gain} |"
+            f"| {mode} | {episodes:,} | {label} | {len(seeds)} | {mean_interval(here, rate=True)} | "
+            f"{mean_interval(there, rate=True)} | {gain} |"
         )
     return "\n".join(lines)
 

@@ -238,3 +238,10 @@ def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(
     normalised = {"seed": 0, "sac.bc_normalise": True}
     assert paper_experiment.run_cell(out, [*cell, "--bc-normalise"], 4, "updates", normalised) == "ran"
     assert json.loads((out / "config.json").read_text())["sac"]["bc_normalise"] is True
+
+
+def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does_not():
+    rates = [0.0, 0.02, 0.1]
+    assert paper_experiment.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
+    assert paper_experiment.mean_interval([-r for r in rates]).startswith("-0.04 (-0.17 to 0.09)")
+    assert paper_experiment.mean_interval([0.5]) == "0.50" and paper_experiment.mean_interval([]) == "-"
