@@ -283,7 +283,8 @@ def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, nam
         return f"{mode}-{episodes}-raw{share}"
     k = f"-k{args.k}" if args.k != DEFAULT_K else ""
     rule = "-held" if args.relabel_reward == "held" else ""
-    model = f"-model{borrowed_share(args):g}" if name == "hipss" and borrowed_share(args) is not None else ""
+    lender = borrowed_share(args)
+    model = f"-model{lender:g}" if name == "hipss" and lender is not None else ""
     return f"{mode}-{episodes}-{name}{share}{k}{rule}{model}"
 
 
@@ -300,17 +301,29 @@ def hipss_model(args: argparse.Namespace, mode: str, episodes: int) -> Path | No
     ``--hipss-model-share``, trained (with that dataset collected and relabelled) where it is not there
     yet; None when it did not pass its gate. A dataset with few successes gives its own model too few
     episodes to learn from; one collected with more of them teaches a model that labels it."""
-    lender = argparse.Namespace(**{**vars(args), "wrong_object_prob": borrowed_share(args)})
-    lender.hipss_model_share = None
+    lender = argparse.Namespace(
+        **{**vars(args), "wrong_object_prob": borrowed_share(args), "hipss_model_share": None}
+    )
     model = args.out / "models" / f"hipss-{offline_dataset_name(lender, mode, episodes, 'raw')}"
-    try:
-        load_checkpoint(model)
-        return model
-    except CheckpointError:
-        pass
-    if offline_datasets(lender, mode, episodes, {"hipss"})["hipss"] is None:
-        return None
+    if not is_hipss_model(model):
+        relabelled = offline_datasets(lender, mode, episodes, {"hipss"})["hipss"]
+        if relabelled is None:
+            return None
+        if not is_hipss_model(model):  # the dataset was there, its model not
+            raise SystemExit(
+                f"{relabelled} was relabelled with a HIPSS model that is not in {model}: remove the "
+                "dataset to train the model again"
+            )
     return model
+
+
+def is_hipss_model(path: Path) -> bool:
+    """Whether ``path`` holds a complete HIPSS model."""
+    try:
+        load_checkpoint(path)
+        return True
+    except CheckpointError:
+        return False
 
 
 def offline_datasets(

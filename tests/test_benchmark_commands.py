@@ -245,3 +245,17 @@ def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does
     assert paper_experiment.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
     assert paper_experiment.mean_interval([-r for r in rates]).startswith("-0.04 (-0.17 to 0.09)")
     assert paper_experiment.mean_interval([0.5]) == "0.50" and paper_experiment.mean_interval([]) == "-"
+
+
+def test_a_lender_dataset_without_its_model_is_named_with_the_fix(noisy_default, tmp_path):
+    """Where the dataset the model would be trained on was relabelled already but its model is gone,
+    the grid stops with what to remove rather than training nothing or failing inside lanro-relabel."""
+    argv = ["--preset", "quarter", "--wrong-object-prob", "0.9", "--hipss-model-share", "0.5"]
+    args = paper_experiment.parse_args([*argv, "--out", str(tmp_path)])
+    episodes = LanroDataset(noisy_default).num_episodes
+    names = [f"default-{episodes}-raw-w0.9", f"default-{episodes}-raw", f"default-{episodes}-hipss-held"]
+    for name in names:  # the studied dataset, the lender's and the lender's relabelled one, by their names
+        shutil.copytree(noisy_default, tmp_path / "data" / name)
+    with pytest.raises(SystemExit, match=f"hipss-default-{episodes}-raw: remove the dataset"):
+        paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == sorted(names)  # nothing written
