@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from lanro.datasets.provenance import recorded_mode
+from lanro.env.modes import Mode
 from lanro.runtime.run_dir import RunDirectory, RunError
 
 METHOD_NAMES = {"none": "LCSAC", "heir": "HEIR", "hipss": "HIPSS", "heir+hipss": "HEIR+HIPSS"}
@@ -168,7 +169,11 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         import matplotlib.pyplot as plt
     except ImportError:
         raise RunError("--plot needs matplotlib: pip install -e '.[plot]'") from None
-    panels = sorted({(mode, curves[0].x_label) for (mode, _), curves in groups.items()})
+    modes = [mode.value for mode in Mode]  # the paper's order: Default, Color, Shape, ColorShape
+    panels = sorted(
+        {(mode, curves[0].x_label) for (mode, _), curves in groups.items()},
+        key=lambda panel: (modes.index(panel[0]) if panel[0] in modes else len(modes), panel),
+    )
     figure, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), squeeze=False)
     for axis, (mode, x_label) in zip(axes[0], panels, strict=True):
         styles = itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))
