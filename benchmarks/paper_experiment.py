@@ -304,7 +304,7 @@ def hipss_model(args: argparse.Namespace, mode: str, episodes: int) -> Path | No
     lender = argparse.Namespace(
         **{**vars(args), "wrong_object_prob": borrowed_share(args), "hipss_model_share": None}
     )
-    model = args.out / "models" / f"hipss-{offline_dataset_name(lender, mode, episodes, 'raw')}"
+    model = trained_model_path(lender, offline_dataset_name(lender, mode, episodes, "raw"))
     if not is_hipss_model(model):
         relabelled = offline_datasets(lender, mode, episodes, {"hipss"})["hipss"]
         if relabelled is None:
@@ -315,6 +315,12 @@ def hipss_model(args: argparse.Namespace, mode: str, episodes: int) -> Path | No
                 "dataset to train the model again"
             )
     return model
+
+
+def trained_model_path(args: argparse.Namespace, raw_name: str) -> Path:
+    """Where the grid keeps the HIPSS model it trains on the raw dataset ``raw_name``: named after that
+    dataset, as lanro-relabel names its own (``runs/hipss-<input name>``)."""
+    return args.out / "models" / f"hipss-{raw_name}"
 
 
 def is_hipss_model(path: Path) -> bool:
@@ -362,7 +368,7 @@ def offline_datasets(
     if "hipss" in needed:
         hipss = data / offline_dataset_name(args, mode, episodes, "hipss")
         if borrowed_share(args) is None:  # the model learns from this dataset, named after it
-            model = args.out / "models" / f"hipss-{raw.name}"
+            model = trained_model_path(args, raw.name)
             found["hipss"] = dataset(
                 hipss, [*relabel, "--with", "hipss", "--save-model", str(model), "--overwrite"]
             )
