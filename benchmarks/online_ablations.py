@@ -38,6 +38,8 @@ PAPER_LOOP_4X_FIXED = [
     "--relabel-share",
     "fixed",
 ]
+# the grid's cells (benchmarks/paper_experiment.py --preset quarter): 25 cycles, 40,000 env steps per epoch
+QUARTER = ["--cycles", "25", *PAPER_LOOP_4X_FIXED]
 # each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
     "base": [],
@@ -68,9 +70,15 @@ VARIANTS: dict[str, list[str]] = {
     "layers-3-alpha-0.05": ["--hidden-layers", "3", "--alpha", "0.05"],
     "paper-loop-4x-updates-fixed-alpha-0.05": [*PAPER_LOOP_4X_FIXED, "--alpha", "0.05"],
     "paper-loop-4x-updates-fixed-held": [*PAPER_LOOP_4X_FIXED, "--relabel-reward", "held"],
-    # the grid's cells (benchmarks/paper_experiment.py --preset quarter: 25 cycles, 40,000 env steps per
-    # epoch) with relabelled goals rewarded wherever they hold
-    "quarter-held": ["--cycles", "25", *PAPER_LOOP_4X_FIXED, "--relabel-reward", "held"],
+    # the grid's cells with relabelled goals rewarded wherever they hold
+    "quarter-held": [*QUARTER, "--relabel-reward", "held"],
+    # the grid's cells with one more change each: an ensemble of five critics whose target takes the
+    # minimum over two drawn at random (REDQ's rule), 8 relabelled transitions per hindsight episode,
+    # the final and episode relabelling strategies
+    "quarter-critics-5": [*QUARTER, "--critics", "5", "--target-critics", "2"],
+    "quarter-k-8": [*QUARTER, "--k", "8"],
+    "quarter-strategy-final": [*QUARTER, "--strategy", "final"],
+    "quarter-strategy-episode": [*QUARTER, "--strategy", "episode"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

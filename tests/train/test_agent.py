@@ -81,7 +81,7 @@ def test_targets_start_equal_to_the_critics_and_twin_critics_differ():
         torch.testing.assert_close(target, online)
     first, second = learner.critics.members
     assert not torch.equal(first.head_state.weight, second.head_state.weight)
-    assert len(agent(twin_critics=False).critics.members) == 1
+    assert len(agent(critics=1).critics.members) == 1
 
 
 def test_same_seed_same_updates():

@@ -23,7 +23,7 @@ def env_steps(config) -> int:
 def test_the_defaults_are_the_ablations_loop_at_a_quarter_of_the_papers_env_steps():
     config = resolved()
     assert config.relabel_share == "fixed" and config.k == 2 and config.n_step == 1
-    assert config.sac.hidden_layers == 1 and config.sac.twin_critics
+    assert config.sac.hidden_layers == 1 and config.sac.critics == 2
     assert (config.cycles, config.episodes_per_worker, config.updates_per_cycle) == (25, 16, 120)
     quarter = {"default": 400_000, "color": 600_000, "shape": 600_000, "colorshape": 1_000_000}
     for mode, budget in quarter.items():
@@ -40,7 +40,7 @@ def test_the_paper_preset_is_the_authors_loop_with_the_fixed_share():
     assert config.relabel_share == "fixed" and config.workers == 16 and config.epochs == 50
     assert (config.cycles, config.episodes_per_worker, config.updates_per_cycle) == (50, 2, 30)
     assert env_steps(config) == 4_000_000
-    assert not config.sac.twin_critics and not config.sac.clip_target
+    assert config.sac.critics == 1 and not config.sac.clip_target
 
 
 def test_explicit_loop_options_win_over_the_defaults_and_the_preset():
@@ -58,3 +58,10 @@ def test_an_explicit_share_wins_over_the_preset(share):
 def test_the_relabel_reward_rule_is_the_papers_unless_asked():
     assert resolved().relabel_reward == "signal"
     assert resolved("--relabel-reward", "held").sampling().relabel.reward_rule == "held"
+
+
+def test_a_critic_ensemble_and_the_single_critic_shorthand_resolve():
+    ensemble = resolved("--critics", "5", "--target-critics", "2").sac
+    assert (ensemble.critics, ensemble.target_critics, ensemble.ensemble) == (5, 2, True)
+    assert resolved("--single-critic").sac.critics == 1
+    assert not resolved().sac.ensemble

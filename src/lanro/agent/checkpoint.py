@@ -101,7 +101,7 @@ def load_agent(path: str | Path, device: torch.device | str = "cpu") -> tuple[Lc
                 "policy again"
             )
         tensors = load_file(str(path / WEIGHTS_FILE))
-        agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig(**meta["sac"]), device=device)
+        agent = LcsacAgent(Sizes(**meta["sizes"]), SacConfig.from_dict(meta["sac"]), device=device)
         agent.actor.load_state_dict(_part(tensors, "actor."))
         agent.critics.load_state_dict(_part(tensors, "critics."))
         agent.targets.load_state_dict(_part(tensors, "targets."))

@@ -30,7 +30,7 @@ from lanro.env.language import INSTRUCTION_LENGTH
 
 @dataclass(frozen=True)
 class SacConfig:
-    """LCSAC hyperparameters; the defaults are the paper's (docs/training.md) except ``twin_critics``."""
+    """LCSAC hyperparameters; the defaults are the paper's (docs/training.md) except ``critics``."""
 
     gamma: float = 0.98
     actor_lr: float = 1e-3
@@ -41,7 +41,11 @@ class SacConfig:
     target_every: int = 2
     alpha: float | None = None  # None: auto-tune; a number: fixed temperature
     initial_alpha: float = 0.2
-    twin_critics: bool = True  # the paper used one critic; two reduce overestimation
+    # the paper used one critic; two reduce overestimation (clipped double Q); more make an ensemble whose
+    # Bellman target is the minimum over ``target_critics`` of them drawn at random each update and whose
+    # actor follows their mean (REDQ's rule; docs/training.md)
+    critics: int = 2
+    target_critics: int = 2
     one_hot: bool = False  # one-hot words instead of learned embeddings (worse in the paper's Table II)
     bc_weight: float = 0.0  # behaviour cloning term for offline training on narrow data
     # divide the SAC part of the actor loss by the batch's mean |Q| (TD3+BC's normalisation), so the BC
@@ -50,9 +54,31 @@ class SacConfig:
     clip_target: bool = True  # clip Bellman targets to the reachable range [-1/(1-gamma), 0]
     hidden_layers: int = 1  # 256-unit layers after the joint one (1: the paper's networks)
 
+    def __post_init__(self) -> None:
+        if self.critics < 1:
+            raise ValueError(f"critics must be at least 1, got {self.critics}")
+        if self.target_critics < 1:
+            raise ValueError(f"target_critics must be at least 1, got {self.target_critics}")
+
+    @property
+    def ensemble(self) -> bool:
+        """Whether the Bellman target takes a random subset of the critics (more critics than
+        ``target_critics``), and the actor their mean, rather than the minimum over all of them."""
+        return self.critics > self.target_critics
+
     def as_dict(self) -> dict:
         """JSON-ready parameters."""
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> SacConfig:
+        """The config from :meth:`as_dict`'s output, also from runs and checkpoints written before the
+        critic count was a number (``twin_critics``: true for two critics, false for one)."""
+        payload = dict(payload)
+        if "twin_critics" in payload:
+            twin = payload.pop("twin_critics")
+            payload.setdefault("critics", 2 if twin else 1)
+        return cls(**payload)
 
 
 @dataclass(frozen=True)
@@ -102,9 +128,13 @@ class LcsacAgent:
             self.actor = Actor(
                 sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, config.hidden_layers
             )
-            count = 2 if config.twin_critics else 1
             self.critics = Critics(
-                sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, count, config.hidden_layers
+                sizes.observation,
+                sizes.action,
+                sizes.vocabulary,
+                config.one_hot,
+                config.critics,
+                config.hidden_layers,
             )
         self.actor.to(self.device)
         self.critics.to(self.device)
@@ -144,8 +174,9 @@ class LcsacAgent:
         alpha = self.alpha
         instructions = Instructions(batch.instruction)
         count = len(self.critics.members)
+        targets = self.target_members()
         encoders = [self.actor.language]
-        encoders += [network.language for network in (*self.critics.members, *self.targets.members)]
+        encoders += [network.language for network in (*self.critics.members, *targets)]
         languages = self._encode(encoders, instructions)
         language, critic_languages, target_languages = (
             languages[0],
@@ -156,7 +187,18 @@ class LcsacAgent:
             next_action, next_log_prob = squashed_sample(
                 *self.actor.distribution_from(next_state, language.detach()), self.generator
             )
-            next_q = self.targets.from_language(next_state, next_action, target_languages).min(dim=0).values
+            next_q = (
+                torch.stack(
+                    [
+                        target.q_from(
+                            target.state_part(next_state, target_language), next_action, last_use=True
+                        )
+                        for target, target_language in zip(targets, target_languages, strict=True)
+                    ]
+                )
+                .min(dim=0)
+                .values
+            )
             discount = config.gamma if batch.discount is None else batch.discount
             target = batch.reward + discount * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
             if config.clip_target:
@@ -168,7 +210,8 @@ class LcsacAgent:
             critic.state_part(state, critic_language)
             for critic, critic_language in zip(critics, critic_languages, strict=True)
         ]
-        q_pi = policy_value(critics, state_parts, action)  # before the data path reuses the state parts
+        # before the data path reuses the state parts
+        q_pi = policy_value(critics, state_parts, action, "mean" if config.ensemble else "min")
         q_data = torch.stack(
             [
                 critic.q_from(state_part, batch.action, last_use=True)
@@ -208,6 +251,16 @@ class LcsacAgent:
             "q": float(q_data[0].mean().detach()),
             "entropy": float(-log_prob.mean().detach()),
         }
+
+    def target_members(self) -> list:
+        """The target critics this update's Bellman target takes its minimum over: all of them, or
+        with an ensemble ``target_critics`` of them drawn without replacement from the agent's
+        generator (so the draw is part of the seeded, resumable state)."""
+        members = list(self.targets.members)
+        if not self.config.ensemble:
+            return members
+        chosen = torch.randperm(len(members), generator=self.generator)[: self.config.target_critics]
+        return [members[int(index)] for index in chosen.sort().values]
 
     @torch.no_grad()
     def soft_update(self) -> None:

@@ -1,4 +1,5 @@
-"""The policy's value in the SAC actor loss: min over critics of Q_i(s, a), with every critic frozen.
+"""The policy's value in the SAC actor loss: min (or, for an ensemble, mean) over critics of Q_i(s, a),
+with every critic frozen.
 
 The actor's path through the critics must give the action its gradient and the critics none (their
 own loss trains them in the same backward pass), and must leave the critics' state parts, which the
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Literal
 
 import torch
 
@@ -32,16 +34,21 @@ def frozen(modules: list[Critic]) -> Iterator[None]:
 
 
 def policy_value(
-    critics: list[Critic], state_parts: list[torch.Tensor], action: torch.Tensor
+    critics: list[Critic],
+    state_parts: list[torch.Tensor],
+    action: torch.Tensor,
+    reduce: Literal["min", "mean"] = "min",
 ) -> torch.Tensor:
-    """(B,) min over ``critics`` of Q(s, ``action``) from their :meth:`Critic.state_part` of s.
+    """(B,) min (or mean) over ``critics`` of Q(s, ``action``) from their :meth:`Critic.state_part` of s.
 
-    The critics are frozen: the gradient flows to ``action`` only (in each row through the critic that
-    attains the minimum, the first one on a tie, as ``torch.min``). The state parts are not modified.
+    The critics are frozen: the gradient flows to ``action`` only (for the minimum, in each row through
+    the critic that attains it, the first one on a tie, as ``torch.min``). The state parts are not
+    modified.
     """
     with frozen(list(critics)):
         values = [
             critic.value_from(critic.hidden_from(part.detach(), action)[1])
             for critic, part in zip(critics, state_parts, strict=True)
         ]
-    return torch.stack(values).min(dim=0).values
+    stacked = torch.stack(values)
+    return stacked.mean(dim=0) if reduce == "mean" else stacked.min(dim=0).values

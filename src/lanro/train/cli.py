@@ -109,7 +109,21 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help="256-unit hidden layers of the actor and critics after the joint one (1: the paper's)",
     )
-    sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper (default: two)")
+    sac.add_argument(
+        "--critics",
+        type=positive_int,
+        default=2,
+        help="critics, each with a target copy (1: the paper's; more than --target-critics: an ensemble "
+        "whose target is the minimum over a random subset and whose actor follows the mean, as REDQ)",
+    )
+    sac.add_argument(
+        "--target-critics",
+        type=positive_int,
+        default=2,
+        help="target critics the Bellman target takes its minimum over, drawn at random each update "
+        "when --critics is larger",
+    )
+    sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper: --critics 1")
     sac.add_argument("--one-hot", action="store_true", help="one-hot words instead of learned embeddings")
     sac.add_argument(
         "--bc-weight",
@@ -213,14 +227,15 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha_lr=args.lr,
         batch_size=args.batch_size,
         alpha=args.alpha,
-        twin_critics=not args.single_critic,
+        critics=1 if args.single_critic else args.critics,
+        target_critics=args.target_critics,
         one_hot=args.one_hot,
         bc_weight=bc,
         bc_normalise=args.bc_normalise,
         hidden_layers=args.hidden_layers,
     )
     if args.preset == "paper":
-        config = dataclasses.replace(config, twin_critics=False, clip_target=False)
+        config = dataclasses.replace(config, critics=1, clip_target=False)
     return config
 
 

@@ -46,7 +46,7 @@ class OfflineConfig:
     def from_dict(cls, payload: dict) -> OfflineConfig:
         """Inverse of :meth:`as_dict`."""
         fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets")}
-        return cls(datasets=tuple(payload["datasets"]), sac=SacConfig(**payload["sac"]), **fields)
+        return cls(datasets=tuple(payload["datasets"]), sac=SacConfig.from_dict(payload["sac"]), **fields)
 
 
 def eval_env(environment: Environment) -> LanroEnv:

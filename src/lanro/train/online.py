@@ -147,7 +147,9 @@ class OnlineConfig:
     def from_dict(cls, payload: dict) -> OnlineConfig:
         """Inverse of :meth:`as_dict`."""
         fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "prefill")}
-        return cls(prefill=tuple(payload.get("prefill", ())), sac=SacConfig(**payload["sac"]), **fields)
+        return cls(
+            prefill=tuple(payload.get("prefill", ())), sac=SacConfig.from_dict(payload["sac"]), **fields
+        )
 
 
 @dataclass
