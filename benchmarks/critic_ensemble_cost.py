@@ -11,24 +11,15 @@ updates/s relative to two critics, the median of the rounds with a bootstrap int
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 import torch
 
 from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
 from lanro.train.replay import EpisodeReplay
+from sac_update_speed import ours as updates_per_second
 from sac_update_speed import rollouts
 from workloads import median_interval
-
-
-def updates_per_second(agent: LcsacAgent, replay: EpisodeReplay, updates: int, batch: int) -> float:
-    """Updates/s of the full agent update with replay sampling."""
-    rng = np.random.default_rng(0)
-    start = time.perf_counter()
-    for _ in range(updates):
-        agent.update(replay.sample(batch, rng))
-    return updates / (time.perf_counter() - start)
 
 
 def main() -> None:

@@ -146,14 +146,20 @@ def test_hidden_layer_in_place_on_last_use_equals_the_copy():
     torch.testing.assert_close(critic.q_from(state_part, batch.action, last_use=True), kept)
 
 
-@pytest.mark.parametrize("count", [1, 2, 3])
-def test_policy_value_is_the_minimum_through_frozen_critics_with_autograd_s_gradient(count):
-    """Each row backpropagated through its minimising critic alone equals autograd through all of them."""
+def critics_with_state_parts(count: int) -> tuple[list[Critic], Batch, list[torch.Tensor]]:
+    """``count`` fresh critics (seeded), a 64-row batch and each critic's detached state part of it."""
     torch.manual_seed(2)
     critics = [Critic(10, 3, 9) for _ in range(count)]
     batch = fixed_batch(64)
     tokens = Instructions(batch.instruction)
     parts = [critic.state_part(batch.state, critic.language(tokens)).detach() for critic in critics]
+    return critics, batch, parts
+
+
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_policy_value_is_the_minimum_through_frozen_critics_with_autograd_s_gradient(count):
+    """Each row backpropagated through its minimising critic alone equals autograd through all of them."""
+    critics, batch, parts = critics_with_state_parts(count)
     kept = [part.clone() for part in parts]
     upstream = torch.randn(64)  # a different weight per row checks that rows keep their own gradient
 

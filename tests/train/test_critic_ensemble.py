@@ -8,11 +8,11 @@ import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
 from lanro.agent.lcsac import LcsacAgent, SacConfig
-from lanro.agent.networks import Critic, Instructions
+from lanro.agent.networks import Instructions
 from lanro.agent.policy_value import policy_value
 from lanro.agent.squashed_gaussian import squashed_sample
 
-from .test_agent import SIZES, agent, fixed_batch
+from .test_agent import SIZES, agent, critics_with_state_parts, fixed_batch
 
 
 def _losses_by_hand(learner: LcsacAgent, batch, members: list[int]) -> tuple[float, float]:
@@ -104,11 +104,7 @@ def test_two_critics_with_a_two_critic_target_update_as_before():
 
 @pytest.mark.parametrize("count", [2, 4])
 def test_an_ensemble_policy_value_is_the_mean_through_frozen_critics(count):
-    torch.manual_seed(2)
-    critics = [Critic(10, 3, 9) for _ in range(count)]
-    batch = fixed_batch(64)
-    tokens = Instructions(batch.instruction)
-    parts = [critic.state_part(batch.state, critic.language(tokens)).detach() for critic in critics]
+    critics, batch, parts = critics_with_state_parts(count)
     action = batch.action.clone().requires_grad_(True)
     value = policy_value(critics, parts, action, "mean")
     value.sum().backward()
