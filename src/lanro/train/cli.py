@@ -202,9 +202,15 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--relabel-ratio",
         type=probability,
-        help="largest share of relabelled transitions per batch (0.25); less while fewer exist",
+        help="share of every batch drawn from the relabelled transitions (online default 0.25; with "
+        "--relabel-share capped, less while fewer exist; offline default: uniform draws)",
     )
-    online.add_argument("--hipss-gate", type=probability, default=0.7)
+    online.add_argument(
+        "--hipss-gate",
+        type=probability,
+        default=0.7,
+        help="held-out meaning accuracy HIPSS must reach before its labels are used (default: 0.7)",
+    )
     online.add_argument("--prefill", action="append", default=[], help="dataset to start the replay with")
     online.add_argument(
         "--record",
