@@ -65,3 +65,5 @@ def test_a_critic_ensemble_and_the_single_critic_shorthand_resolve():
     assert (ensemble.critics, ensemble.target_critics, ensemble.ensemble) == (5, 2, True)
     assert resolved("--single-critic").sac.critics == 1
     assert not resolved().sac.ensemble
+    # an explicit count wins over the paper preset's single critic, as the loop options do
+    assert resolved("--preset", "paper", "--critics", "5").sac.critics == 5

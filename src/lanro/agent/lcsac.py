@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from lanro.agent.batch import Batch
-from lanro.agent.networks import Actor, Critics, Instructions, encode_each, encode_together
+from lanro.agent.networks import Actor, Critic, Critics, Instructions, encode_each, encode_together, values_of
 from lanro.agent.normaliser import ObservationNormaliser
 from lanro.agent.policy_value import policy_value
 from lanro.agent.squashed_gaussian import squashed_sample
@@ -187,18 +187,7 @@ class LcsacAgent:
             next_action, next_log_prob = squashed_sample(
                 *self.actor.distribution_from(next_state, language.detach()), self.generator
             )
-            next_q = (
-                torch.stack(
-                    [
-                        target.q_from(
-                            target.state_part(next_state, target_language), next_action, last_use=True
-                        )
-                        for target, target_language in zip(targets, target_languages, strict=True)
-                    ]
-                )
-                .min(dim=0)
-                .values
-            )
+            next_q = values_of(targets, next_state, next_action, target_languages).min(dim=0).values
             discount = config.gamma if batch.discount is None else batch.discount
             target = batch.reward + discount * (1.0 - batch.terminated) * (next_q - alpha * next_log_prob)
             if config.clip_target:
@@ -252,7 +241,7 @@ class LcsacAgent:
             "entropy": float(-log_prob.mean().detach()),
         }
 
-    def target_members(self) -> list:
+    def target_members(self) -> list[Critic]:
         """The target critics this update's Bellman target takes its minimum over: all of them, or
         with an ensemble ``target_critics`` of them drawn without replacement from the agent's
         generator (so the draw is part of the seeded, resumable state)."""

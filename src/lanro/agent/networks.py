@@ -311,9 +311,17 @@ class Critics(nn.Module):
 
     def from_language(self, obs: torch.Tensor, action: torch.Tensor, languages: list[LanguageFeatures]):
         """(count, B) Q values from each member's already encoded language features."""
-        return torch.stack(
-            [
-                critic.q_from(critic.state_part(obs, language), action, last_use=True)
-                for critic, language in zip(self.members, languages, strict=True)
-            ]
-        )
+        return values_of(list(self.members), obs, action, languages)
+
+
+def values_of(
+    critics: list[Critic], obs: torch.Tensor, action: torch.Tensor, languages: list[LanguageFeatures]
+) -> torch.Tensor:
+    """(len(critics), B) Q values of ``critics`` (all of a :class:`Critics` or a subset of its members)
+    from each one's already encoded language features."""
+    return torch.stack(
+        [
+            critic.q_from(critic.state_part(obs, language), action, last_use=True)
+            for critic, language in zip(critics, languages, strict=True)
+        ]
+    )

@@ -112,9 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--critics",
         type=positive_int,
-        default=2,
-        help="critics, each with a target copy (1: the paper's; more than --target-critics: an ensemble "
-        "whose target is the minimum over a random subset and whose actor follows the mean, as REDQ)",
+        help="critics, each with a target copy (default 2; --preset paper: 1, the paper's; more than "
+        "--target-critics: an ensemble whose target is the minimum over a random subset and whose actor "
+        "follows the mean, as REDQ)",
     )
     sac.add_argument(
         "--target-critics",
@@ -223,6 +223,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def critic_count(args: argparse.Namespace) -> int:
+    """How many critics: --single-critic or --critics as given, else the preset's (the paper's one) or 2."""
+    if args.single_critic:
+        return 1
+    if args.critics is not None:
+        return args.critics
+    return 1 if args.preset == "paper" else 2
+
+
 def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     """The SAC settings from the command line."""
     bc = args.bc_weight if args.bc_weight is not None else (OFFLINE_BC_WEIGHT if offline else 0.0)
@@ -233,7 +242,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha_lr=args.lr,
         batch_size=args.batch_size,
         alpha=args.alpha,
-        critics=1 if args.single_critic else args.critics,
+        critics=critic_count(args),
         target_critics=args.target_critics,
         one_hot=args.one_hot,
         bc_weight=bc,
@@ -241,7 +250,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         hidden_layers=args.hidden_layers,
     )
     if args.preset == "paper":
-        config = dataclasses.replace(config, critics=1, clip_target=False)
+        config = dataclasses.replace(config, clip_target=False)
     return config
 
 
