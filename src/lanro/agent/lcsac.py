@@ -249,7 +249,7 @@ class LcsacAgent:
         if not self.config.ensemble:
             return members
         chosen = torch.randperm(len(members), generator=self.generator)[: self.config.target_critics]
-        return [members[int(index)] for index in chosen.sort().values]
+        return [members[int(index)] for index in chosen]  # the minimum does not depend on their order
 
     @torch.no_grad()
     def soft_update(self) -> None:
