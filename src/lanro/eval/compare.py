@@ -175,15 +175,20 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         key=lambda panel: (modes.index(panel[0]) if panel[0] in modes else len(modes), panel),
     )
     figure, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), squeeze=False)
+    # one colour, marker and dash per method across every panel; markers and dashes apart, so a
+    # one-point run shows and no line hides another
+    methods = sorted({method for _, method in groups})
+    styles = dict(zip(methods, itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))))
+    colours = {method: f"C{index % 10}" for index, method in enumerate(methods)}
     for axis, (mode, x_label) in zip(axes[0], panels, strict=True):
-        styles = itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))
         for (group_mode, method), curves in groups.items():
             if group_mode != mode or curves[0].x_label != x_label:
                 continue
             x, mean, low, high = aggregate(curves)
-            style = next(styles)  # markers and dashes apart: a one-point run shows, lines do not hide
-            axis.plot(x, mean, label=f"{method} ({seed_count(curves)})", marker=style[0], linestyle=style[1])
-            axis.fill_between(x, low, high, alpha=0.2)
+            marker, dash = styles[method]
+            label = f"{method} ({seed_count(curves)})"
+            axis.plot(x, mean, label=label, marker=marker, linestyle=dash, color=colours[method])
+            axis.fill_between(x, low, high, alpha=0.2, color=colours[method])
             axis.set_xlabel(curves[0].x_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
         axis.set_ylabel("success rate")
