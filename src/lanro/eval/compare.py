@@ -178,17 +178,17 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
     # one colour, marker and dash per method across every panel; markers and dashes apart, so a
     # one-point run shows and no line hides another
     methods = sorted({method for _, method in groups})
-    styles = dict(zip(methods, itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))))
-    colours = {method: f"C{index % 10}" for index, method in enumerate(methods)}
+    looks = itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))
+    styles = {method: (f"C{index % 10}", *next(looks)) for index, method in enumerate(methods)}
     for axis, (mode, x_label) in zip(axes[0], panels, strict=True):
         for (group_mode, method), curves in groups.items():
             if group_mode != mode or curves[0].x_label != x_label:
                 continue
             x, mean, low, high = aggregate(curves)
-            marker, dash = styles[method]
+            colour, marker, dash = styles[method]
             label = f"{method} ({seed_count(curves)})"
-            axis.plot(x, mean, label=label, marker=marker, linestyle=dash, color=colours[method])
-            axis.fill_between(x, low, high, alpha=0.2, color=colours[method])
+            axis.plot(x, mean, label=label, marker=marker, linestyle=dash, color=colour)
+            axis.fill_between(x, low, high, alpha=0.2, color=colour)
             axis.set_xlabel(curves[0].x_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
         axis.set_ylabel("success rate")
