@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 
 from lanro.atomic import ReplaceRefused
 from lanro.locking import Busy
-from lanro.stopping import Terminated, stop_on_signals
+from lanro.stopping import Terminated, forget_unhandled_interrupt, stop_on_signals
 
 EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 3, 130, 143
 
@@ -208,6 +208,7 @@ def run_command(
     except (Busy, ReplaceRefused) as error:
         return fail(prog, str(error), EXIT_ERROR)
     except KeyboardInterrupt as stop:
+        forget_unhandled_interrupt()  # handled here: the exit code is ours, not "killed by SIGINT"
         note = on_interrupt() if on_interrupt is not None else "nothing was written"
         if isinstance(stop, Terminated):
             return fail(prog, f"terminated; {note}", EXIT_TERMINATED, label="")

@@ -10,6 +10,12 @@ Where the interrupt lands in code whose exceptions cannot propagate (a weakref c
 import machinery, a ``__del__``), CPython prints it as "Exception ignored in ..." with a traceback.
 That stop is not lost either (it was recorded), so while the command runs such reports of its own
 stop are not printed; every other unraisable exception is reported as usual.
+
+Where the interrupt lands inside ``exec`` or ``eval`` of a string (``dataclasses`` and ``typing`` build
+code that way), CPython also sets a process-wide flag, "a KeyboardInterrupt went unhandled", that no
+later ``except`` clears; at exit the interpreter then kills itself with SIGINT, so the shell sees
+"killed by signal 2" instead of the command's exit code 130. :func:`forget_unhandled_interrupt`
+clears that flag once the command has handled its stop.
 """
 
 from __future__ import annotations
@@ -84,3 +90,13 @@ def check_stop() -> None:
         handler = signal.getsignal(signum)
         if isinstance(handler, StopHandler) and handler.received is not None:
             raise handler.stop()
+
+
+def forget_unhandled_interrupt() -> None:
+    """Clear CPython's "a KeyboardInterrupt went unhandled" flag, once the command has handled its stop.
+
+    CPython resets the flag at the start of every ``exec`` of source text and sets it again only if
+    that evaluation ends in a ``KeyboardInterrupt``, so executing ``pass`` clears it (CPython 3.8 to
+    3.13; elsewhere it is a no-op).
+    """
+    exec("pass")  # a constant statement, evaluated for its side effect on the flag

@@ -159,7 +159,7 @@ def run_shards(
                 raise RuntimeError(f"a collection worker failed: {a}")
         interrupted = False
     finally:
-        stop_workers(processes, interrupted)
+        stop_workers(processes, interrupted, (tasks, events))
 
 
 def collection_metadata(config: CollectConfig) -> dict:

@@ -8,7 +8,7 @@ import os
 import queue
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 
@@ -17,7 +17,8 @@ def serve(tasks: mp.Queue, results: mp.Queue, parent: int, handle: Callable[[Any
     ``("oserror", (errno, strerror, filename))``, so the parent can name the path) and re-raise.
 
     A worker orphaned by a killed parent stops within a second, and does not wait at exit for queued
-    results to be flushed (nobody will read them, and a full pipe would block it forever).
+    results to be flushed (nobody will read them, and a full pipe would block it forever). A task pipe
+    at its end means the parent closed it on its way out: the worker stops without a report.
     """
     try:
         while os.getppid() == parent:
@@ -25,6 +26,9 @@ def serve(tasks: mp.Queue, results: mp.Queue, parent: int, handle: Callable[[Any
                 task = tasks.get(timeout=1.0)
             except queue.Empty:
                 continue
+            except EOFError:
+                results.cancel_join_thread()
+                return
             if task is None:
                 break
             handle(task)
@@ -54,13 +58,28 @@ def start_workers(processes: list[mp.Process]) -> None:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-def stop_workers(processes: list[mp.Process], interrupted: bool, timeout: float = 10.0) -> None:
+def stop_workers(
+    processes: list[mp.Process],
+    interrupted: bool,
+    queues: Sequence[mp.Queue] = (),
+    timeout: float = 10.0,
+) -> None:
     """Wait for the workers to finish (up to ``timeout`` each), or stop them at once when the parent
-    was interrupted or failed."""
+    was interrupted or failed.
+
+    Once a worker was stopped, what this process still had queued for it will never be read: the
+    ``queues`` it shared with the workers then drop their unsent data instead of holding this
+    process's exit until a pipe nobody reads drains (forever, for a payload larger than the pipe)."""
+    stopped = False
     for process in processes:
         if interrupted and process.is_alive():
             process.terminate()
+            stopped = True
         process.join(timeout=timeout)
         if process.is_alive():
             process.terminate()
             process.join(timeout=timeout)
+            stopped = True
+    if stopped:
+        for shared in queues:
+            shared.cancel_join_thread()

@@ -98,9 +98,11 @@ class RolloutWorkers:
 
     def close(self, interrupted: bool = False) -> None:
         """Stop the workers: when they are done with their episodes, or at once when ``interrupted``."""
-        for task_queue in self._tasks:
-            task_queue.put(None)
-        stop_workers(self._processes, interrupted)
+        if not interrupted:
+            for task_queue in self._tasks:
+                task_queue.put(None)
+        queues = [*self._tasks, self._results] if self._results is not None else []
+        stop_workers(self._processes, interrupted, queues)
         if self._local_env is not None:
             self._local_env.close()
 
