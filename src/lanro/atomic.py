@@ -77,16 +77,30 @@ def check_separate(output: Path, inputs: list[Path], option: str = "--out") -> N
 @contextmanager
 def signals_deferred() -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM back for the block (they are delivered right after it), so that a pair
-    of renames is never split by an interrupt."""
+    of renames is never split by an interrupt.
+
+    Blocking them in this thread is not enough: the kernel hands a signal to any thread that does not
+    block it (a progress bar's monitor, a queue's feeder, torch's workers), and CPython then runs the
+    Python handler in this thread all the same. So the handlers also only note the signal while the
+    block runs, and each noted signal is raised again, once, after it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {signal.SIGINT, signal.SIGTERM}
+    held = (signal.SIGINT, signal.SIGTERM)
+    noted: list[int] = []
+    handlers = {}
+    for signum in held:
+        if callable(signal.getsignal(signum)):  # a Python handler; the OS defaults only need the mask
+            handlers[signum] = signal.signal(signum, lambda received, frame: noted.append(received))
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # what the mask held goes to the handlers
+        for signum in dict.fromkeys(noted):
+            signal.raise_signal(signum)
 
 
 def check_own_place(output: Path, option: str = "--out", into: bool = False) -> None:

@@ -1,13 +1,22 @@
-"""After a command has handled Ctrl-C, its process ends at once and with the command's own exit code:
-nothing the interpreter does on its way out turns 130 into "killed by SIGINT" or waits forever."""
+"""Ctrl-C where threads and the interpreter's own machinery are involved: a held-back interrupt waits
+for the end of its block whichever thread the kernel gave it to, and after a command has handled its
+stop, the process ends at once and with the command's own exit code (nothing on the way out turns 130
+into "killed by SIGINT" or waits forever)."""
 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
+import threading
+import time
 from pathlib import Path
+
+import pytest
+
+from lanro.atomic import signals_deferred
 
 ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
 
@@ -80,3 +89,29 @@ def test_stopped_workers_do_not_hold_the_exit_for_data_nobody_reads(tmp_path):
         timeout=60.0,
     )
     assert done.returncode == 0 and done.stdout.strip() == "stopped", (done.returncode, done.stderr)
+
+
+def test_a_signal_taken_by_another_thread_still_waits_for_the_end_of_a_deferred_block():
+    """While another thread leaves SIGINT unblocked (as a progress bar's monitor thread does), the
+    kernel hands it that thread, and CPython would run the handler inside the block all the same: the
+    interrupt must still come only after the block, once."""
+    stop = threading.Event()
+    bystander = threading.Thread(target=stop.wait, daemon=True)
+    bystander.start()
+    steps = []
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with signals_deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                for step in range(20):
+                    time.sleep(0.01)  # an interrupt not held back lands here
+                    steps.append(step)
+            steps.append("after")  # never reached: the interrupt comes right after the block
+        steps.append("raised")
+        time.sleep(0.1)  # and only once: a second one would land here
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        stop.set()
+    assert steps == [*range(20), "raised"]
+    assert signal.getsignal(signal.SIGINT) is previous
