@@ -82,3 +82,34 @@ def test_the_t_quantiles_match_the_tables():
 
     assert t_quantile_95(2) == 4.303 and abs(t_quantile_95(11) - 2.201) < 2e-3
     assert abs(t_quantile_95(30) - 2.042) < 2e-3 and abs(t_quantile_95(1000) - 1.962) < 2e-3
+
+
+def test_each_method_keeps_its_colour_marker_and_dash_in_every_panel_and_its_band_its_colour():
+    """The figure's lines, read back: a method looks the same in every mode's panel, no two methods
+    look alike, and each shaded interval is its line's colour."""
+    from dataclasses import replace
+
+    from matplotlib.colors import to_rgba
+
+    from lanro.eval.compare import draw, pyplot
+
+    curves = []
+    for mode in ("default", "color", "colorshape"):
+        methods = ("LCSAC", "HEIR", "HIPSS") if mode != "color" else ("HIPSS", "LCSAC")  # not all in each
+        curves += [replace(curve(0, 3, method=m, name=f"{mode}-{m}"), mode=mode) for m in methods]
+    figure = draw(group(curves))
+    try:
+        looks = {}
+        for axis in figure.axes:
+            bands = list(axis.collections)
+            assert len(bands) == len(axis.lines)
+            for line, band in zip(axis.lines, bands, strict=True):
+                method = line.get_label().split(" (")[0]
+                look = (to_rgba(line.get_color()), line.get_marker(), line.get_linestyle())
+                assert looks.setdefault(method, look) == look, f"{method} changes look between panels"
+                assert to_rgba(band.get_facecolor()[0])[:3] == look[0][:3], f"{method}'s band"
+        assert set(looks) == {"LCSAC", "HEIR", "HIPSS"}
+        assert len({look[0] for look in looks.values()}) == 3
+        assert len({look[1:] for look in looks.values()}) == 3
+    finally:
+        pyplot().close(figure)

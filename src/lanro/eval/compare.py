@@ -159,9 +159,8 @@ def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
     return "\n".join(lines + (["", *notes] if notes else []))
 
 
-def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
-    """One panel per mode (online and offline apart), one line (mean, shaded 95 % interval) per method;
-    saved as PNG."""
+def pyplot():
+    """matplotlib's pyplot on the file-only backend, or a one-line error saying how to install it."""
     try:
         import matplotlib
 
@@ -169,6 +168,13 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         import matplotlib.pyplot as plt
     except ImportError:
         raise RunError("--plot needs matplotlib: pip install -e '.[plot]'") from None
+    return plt
+
+
+def draw(groups: dict[tuple[str, str], list[RunCurve]]):
+    """The figure: one panel per mode (online and offline apart), one line (mean, shaded 95 % interval)
+    per method, each method in one colour, marker and dash across every panel."""
+    plt = pyplot()
     modes = [mode.value for mode in Mode]  # the paper's order: Default, Color, Shape, ColorShape
     panels = sorted(
         {(mode, curves[0].x_label) for (mode, _), curves in groups.items()},
@@ -196,6 +202,13 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         axis.grid(alpha=0.3)
         axis.legend(fontsize=8)
     figure.tight_layout()
+    return figure
+
+
+def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
+    """:func:`draw` the figure and save it as PNG at ``path`` (atomically)."""
+    figure = draw(groups)
+    plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:
