@@ -11,10 +11,11 @@ import machinery, a ``__del__``), CPython prints it as "Exception ignored in ...
 That stop is not lost either (it was recorded), so while the command runs such reports of its own
 stop are not printed; every other unraisable exception is reported as usual.
 
-Where the interrupt lands inside ``exec`` or ``eval`` of a string (``dataclasses`` and ``typing`` build
-code that way), CPython also sets a process-wide flag, "a KeyboardInterrupt went unhandled", that no
-later ``except`` clears; at exit the interpreter then kills itself with SIGINT, so the shell sees
-"killed by signal 2" instead of the command's exit code 130. :func:`forget_unhandled_interrupt`
+Where the interrupt lands inside ``exec`` or ``eval`` of source text (``dataclasses`` and
+``collections.namedtuple`` build code that way), CPython also sets a process-wide flag, "a
+KeyboardInterrupt went unhandled", that no later ``except`` clears; run as ``python -m``, the
+interpreter then kills itself with SIGINT at exit, so the shell sees "killed by signal 2" instead of
+the command's exit code 130. :func:`forget_unhandled_interrupt`
 clears that flag once the command has handled its stop.
 """
 

@@ -9,12 +9,17 @@ import itertools
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lanro.datasets.provenance import recorded_mode
 from lanro.env.modes import Mode
 from lanro.runtime.run_dir import RunDirectory, RunError
+
+if TYPE_CHECKING:  # matplotlib is optional (the plot extra)
+    from matplotlib.figure import Figure
 
 METHOD_NAMES = {"none": "LCSAC", "heir": "HEIR", "hipss": "HIPSS", "heir+hipss": "HEIR+HIPSS"}
 
@@ -159,7 +164,7 @@ def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
     return "\n".join(lines + (["", *notes] if notes else []))
 
 
-def pyplot():
+def pyplot() -> ModuleType:
     """matplotlib's pyplot on the file-only backend, or a one-line error saying how to install it."""
     try:
         import matplotlib
@@ -171,7 +176,7 @@ def pyplot():
     return plt
 
 
-def draw(groups: dict[tuple[str, str], list[RunCurve]]):
+def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
     """The figure: one panel per mode (online and offline apart), one line (mean, shaded 95 % interval)
     per method, each method in one colour, marker and dash across every panel."""
     plt = pyplot()
