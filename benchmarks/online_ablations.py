@@ -79,6 +79,9 @@ VARIANTS: dict[str, list[str]] = {
     "quarter-k-8": [*QUARTER, "--k", "8"],
     "quarter-strategy-final": [*QUARTER, "--strategy", "final"],
     "quarter-strategy-episode": [*QUARTER, "--strategy", "episode"],
+    # the grid's cells with the temperature steered towards a higher entropy (0 instead of -|A| = -3):
+    # in every mode harder than Default the tuned temperature falls to about 0.003 within 80 k env steps
+    "quarter-target-entropy-0": [*QUARTER, "--target-entropy", "0"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

@@ -361,3 +361,22 @@ def test_a_policy_encoding_its_instruction_once_acts_exactly_as_encoding_it_ever
     policy.reset({}, seed=11)
     expected = per_step_action(trained, observation, deterministic, torch.Generator().manual_seed(11))
     np.testing.assert_array_equal(policy.act(observation), expected)
+
+
+def test_the_target_entropy_sets_where_the_temperature_steers():
+    """The temperature loss is -log(alpha) (log pi + target): the default target is -|A|; a higher one
+    shifts the loss by -log(alpha) times the difference and raises the temperature where the default
+    lowers it. A fixed temperature with a target is refused."""
+    batch = fixed_batch()
+    default, higher = agent(), agent(target_entropy=3.0)
+    assert default.target_entropy == -SIZES.action and higher.target_entropy == 3.0
+    log_alpha = float(default.log_alpha.detach())
+    shown = default.update(batch), higher.update(batch)
+    assert shown[0]["entropy"] == pytest.approx(shown[1]["entropy"], abs=1e-6)  # the same first step
+    shift = -log_alpha * (3.0 - (-SIZES.action))
+    assert shown[1]["alpha_loss"] - shown[0]["alpha_loss"] == pytest.approx(shift, abs=1e-5)
+    # the untrained policy's entropy lies between the two targets: one temperature falls, one rises
+    assert -SIZES.action < shown[0]["entropy"] < 3.0
+    assert default.alpha < 0.2 < higher.alpha
+    with pytest.raises(ValueError, match="target entropy"):
+        SacConfig(alpha=0.1, target_entropy=0.0)

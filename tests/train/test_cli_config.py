@@ -67,3 +67,12 @@ def test_a_critic_ensemble_and_the_single_critic_shorthand_resolve():
     assert not resolved().sac.ensemble
     # an explicit count wins over the paper preset's single critic, as the loop options do
     assert resolved("--preset", "paper", "--critics", "5").sac.critics == 5
+
+
+def test_the_target_entropy_resolves_and_is_refused_with_a_fixed_temperature(capsys):
+    from lanro.train.cli import main
+
+    assert resolved().sac.target_entropy is None
+    assert resolved("--target-entropy", "-1").sac.target_entropy == -1.0
+    assert main(["--online", "--alpha", "0.1", "--target-entropy", "0"]) == 2
+    assert "--target-entropy does not apply with --alpha" in capsys.readouterr().err

@@ -41,6 +41,9 @@ class SacConfig:
     target_every: int = 2
     alpha: float | None = None  # None: auto-tune; a number: fixed temperature
     initial_alpha: float = 0.2
+    # the entropy the auto-tuned temperature steers the policy towards; None: -|A| (SAC's usual target,
+    # -3 here); a higher one keeps the policy exploring longer
+    target_entropy: float | None = None
     # the paper used one critic; two reduce overestimation (clipped double Q); more make an ensemble whose
     # Bellman target is the minimum over ``target_critics`` of them drawn at random each update and whose
     # actor follows their mean (REDQ's rule; docs/training.md)
@@ -59,6 +62,8 @@ class SacConfig:
             raise ValueError(f"critics must be at least 1, got {self.critics}")
         if self.target_critics < 1:
             raise ValueError(f"target_critics must be at least 1, got {self.target_critics}")
+        if self.alpha is not None and self.target_entropy is not None:
+            raise ValueError("a target entropy steers the auto-tuned temperature: drop it or --alpha")
 
     @property
     def ensemble(self) -> bool:
@@ -147,7 +152,9 @@ class LcsacAgent:
             requires_grad=True,
             device=self.device,
         )
-        self.target_entropy = -float(sizes.action)
+        self.target_entropy = (
+            config.target_entropy if config.target_entropy is not None else -float(sizes.action)
+        )
         self.actor_optimiser = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimiser = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
         self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, fused=True)

@@ -104,6 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sac.add_argument("--alpha", type=positive_float, help="fixed temperature (default: auto-tuned)")
     sac.add_argument(
+        "--target-entropy",
+        type=float,
+        help="the policy entropy the auto-tuned temperature steers towards (default: -|A|, -3; higher "
+        "keeps exploring longer; not with --alpha)",
+    )
+    sac.add_argument(
         "--hidden-layers",
         type=positive_int,
         default=1,
@@ -242,6 +248,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha_lr=args.lr,
         batch_size=args.batch_size,
         alpha=args.alpha,
+        target_entropy=args.target_entropy,
         critics=critic_count(args),
         target_critics=args.target_critics,
         one_hot=args.one_hot,
@@ -353,6 +360,8 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         kept = sorted(given - set(RESUMABLE))
         refuse_options(given, kept, "with --resume: a resumed run keeps its saved settings")
         return
+    if args.alpha is not None:
+        refuse_options(given, ("target_entropy",), "with --alpha (a fixed temperature is not tuned)")
     if args.offline:
         refuse_options(given, (*ONLINE_ONLY, "backend", "address"), "to --offline (options of --online)")
         return
