@@ -82,6 +82,9 @@ VARIANTS: dict[str, list[str]] = {
     # the grid's cells with the temperature steered towards a higher entropy (0 instead of -|A| = -3):
     # in every mode harder than Default the tuned temperature falls to about 0.003 within 80 k env steps
     "quarter-target-entropy-0": [*QUARTER, "--target-entropy", "0"],
+    # the grid's cells with the instruction gating the observation features (networks.LanguageGate): in
+    # the harder modes the critic values the named and the other object alike
+    "quarter-language-gate": [*QUARTER, "--language-gate"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 

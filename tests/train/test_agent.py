@@ -380,3 +380,39 @@ def test_the_target_entropy_sets_where_the_temperature_steers():
     assert default.alpha < 0.2 < higher.alpha
     with pytest.raises(ValueError, match="target entropy"):
         SacConfig(alpha=0.1, target_entropy=0.0)
+
+
+def test_a_language_gate_starts_as_the_ungated_network_then_learns_per_instruction(tmp_path):
+    """Gated networks start with every gate at 1, so their first update is the ungated one's (same
+    seed, same weights, same losses); training then makes the gates differ between instructions, and
+    a gated agent round-trips through its checkpoint and a worker's policy snapshot."""
+    from lanro.agent.checkpoint import load_agent, save_agent
+    from lanro.agent.policy import AgentPolicy, PolicySnapshot
+
+    plain, gated, batch = agent(), agent(language_gate=True), fixed_batch()
+    assert not any(key.startswith("gate.") for key in plain.actor.state_dict())
+    for name, value in plain.critics.state_dict().items():
+        assert torch.equal(gated.critics.state_dict()[name], value)
+    shown = plain.update(batch), gated.update(batch)
+    for name in ("critic_loss", "actor_loss", "alpha_loss", "q"):
+        assert shown[1][name] == pytest.approx(shown[0][name], rel=1e-6), name
+    for _ in range(100):
+        gated.update(batch)
+    tokens = Instructions(torch.tensor([[8, 7, 1, 6], [8, 7, 5, 6]]))
+    for network in (gated.actor, *gated.critics.members):
+        language = network.language(tokens)
+        gates = network.gate.gates(language.unique).detach()
+        assert not torch.allclose(gates[0], gates[1], atol=1e-3)  # two colours, two gates
+    save_agent(gated, tmp_path / "agent", {"vocabulary": []})
+    loaded, _ = load_agent(tmp_path / "agent")
+    assert loaded.config.language_gate
+    for name, value in gated.critics.state_dict().items():
+        assert torch.equal(loaded.critics.state_dict()[name], value)
+    observation = {
+        "observation": np.linspace(-1, 1, SIZES.observation),
+        "instruction": np.array([8, 7, 3, 6]),
+    }
+    snapshot = PolicySnapshot.of(gated.actor, gated.normaliser)
+    snapshot = snapshot.policy(SIZES, one_hot=False, deterministic=True)
+    expected = AgentPolicy(gated.actor, gated.normaliser, deterministic=True).act(observation)
+    np.testing.assert_array_equal(snapshot.act(observation), expected)

@@ -76,3 +76,8 @@ def test_the_target_entropy_resolves_and_is_refused_with_a_fixed_temperature(cap
     assert resolved("--target-entropy", "-1").sac.target_entropy == -1.0
     assert main(["--online", "--alpha", "0.1", "--target-entropy", "0"]) == 2
     assert "--target-entropy does not apply with --alpha" in capsys.readouterr().err
+
+
+def test_the_language_gate_is_off_unless_asked():
+    assert not resolved().sac.language_gate
+    assert resolved("--language-gate").sac.language_gate

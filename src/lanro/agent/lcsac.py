@@ -56,6 +56,8 @@ class SacConfig:
     bc_normalise: bool = False
     clip_target: bool = True  # clip Bellman targets to the reachable range [-1/(1-gamma), 0]
     hidden_layers: int = 1  # 256-unit layers after the joint one (1: the paper's networks)
+    # the instruction scales the observation features of the actor and critics (networks.LanguageGate)
+    language_gate: bool = False
 
     def __post_init__(self) -> None:
         if self.critics < 1:
@@ -131,7 +133,12 @@ class LcsacAgent:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.actor = Actor(
-                sizes.observation, sizes.action, sizes.vocabulary, config.one_hot, config.hidden_layers
+                sizes.observation,
+                sizes.action,
+                sizes.vocabulary,
+                config.one_hot,
+                config.hidden_layers,
+                config.language_gate,
             )
             self.critics = Critics(
                 sizes.observation,
@@ -140,6 +147,7 @@ class LcsacAgent:
                 config.one_hot,
                 config.critics,
                 config.hidden_layers,
+                config.language_gate,
             )
         self.actor.to(self.device)
         self.critics.to(self.device)

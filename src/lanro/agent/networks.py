@@ -177,6 +177,46 @@ def hidden_layers_of(state: dict) -> int:
     return 1 + len({key.split(".")[1] for key in state if key.startswith("deeper.")})
 
 
+class LanguageGate(nn.Module):
+    """The instruction scaling each observation feature: ``features * 2 sigmoid(W g + b)`` with
+    ``W`` (128, 32), so the words decide which features of the scene count, instead of only adding to
+    them (the gated-attention idea of instruction-following agents). ``W`` and ``b`` start at zero:
+    every gate is 1, the network computes what it would without the gate, and making the gate draws no
+    random numbers, so every other layer keeps its initial weights. Computed once per distinct
+    instruction."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(torch.zeros(OBS_FEATURES, LANGUAGE_FEATURES))
+        self.bias = nn.Parameter(torch.zeros(OBS_FEATURES))
+
+    def gates(self, language: torch.Tensor) -> torch.Tensor:
+        """(U, 128) gates in (0, 2) of (U, 32) language features."""
+        return 2.0 * torch.sigmoid(F.linear(language, self.weight, self.bias))
+
+    def forward(self, features: torch.Tensor, language: LanguageFeatures) -> torch.Tensor:
+        """(B, 128) gated observation features."""
+        return features * self.gates(language.unique).index_select(0, language.inverse)
+
+
+def language_gated(state: dict) -> bool:
+    """Whether the network whose ``state_dict`` this is gates its observation features by language."""
+    return any(key.startswith("gate.") for key in state)
+
+
+def gate_of(gated: bool) -> LanguageGate | None:
+    """A :class:`LanguageGate`, or none."""
+    return LanguageGate() if gated else None
+
+
+def observation_features(
+    network: Actor | Critic, obs: torch.Tensor, language: LanguageFeatures
+) -> torch.Tensor:
+    """``network``'s observation features, gated by the language where it has a gate."""
+    features = network.observation(obs)
+    return features if network.gate is None else network.gate(features, language)
+
+
 class Actor(nn.Module):
     """pi(a | o, g): obs features Linear(obs -> 128) + ReLU and language features (32), then
     Linear(160 -> 256) + ReLU (and ``hidden_layers`` - 1 more Linear(256 -> 256) + ReLU) -> mean and
@@ -189,6 +229,7 @@ class Actor(nn.Module):
         vocabulary_size: int,
         one_hot: bool = False,
         hidden_layers: int = 1,
+        gated: bool = False,
     ):
         super().__init__()
         fan_in = OBS_FEATURES + LANGUAGE_FEATURES
@@ -197,6 +238,7 @@ class Actor(nn.Module):
         self.trunk = nn.Linear(fan_in, HIDDEN)
         self.deeper = deeper_layers(hidden_layers)
         self.heads = nn.Linear(HIDDEN, 2 * action_size)  # the mean and log-std heads side by side
+        self.gate = gate_of(gated)
 
     def distribution(self, obs: torch.Tensor, tokens: Instructions) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log-std (clamped to [-20, 2]) of the pre-squash Gaussian."""
@@ -206,7 +248,7 @@ class Actor(nn.Module):
         self, obs: torch.Tensor, language: LanguageFeatures
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`distribution` from already encoded language features."""
-        features = torch.relu_(joint_linear(self.trunk, self.observation(obs), language))
+        features = torch.relu_(joint_linear(self.trunk, observation_features(self, obs, language), language))
         for layer in self.deeper:
             features = torch.relu_(layer(features))
         mean, log_std = self.heads(features).chunk(2, dim=1)
@@ -241,6 +283,7 @@ class Critic(nn.Module):
         vocabulary_size: int,
         one_hot: bool = False,
         hidden_layers: int = 1,
+        gated: bool = False,
     ):
         super().__init__()
         self.language = LanguageEncoder(vocabulary_size, one_hot)
@@ -253,6 +296,7 @@ class Critic(nn.Module):
         for parameter in (self.head_state.weight, self.head_state.bias, self.head_action.weight):
             nn.init.uniform_(parameter, -bound, bound)
         self.deeper = deeper_layers(hidden_layers)  # made last: the paper's layers keep their init
+        self.gate = gate_of(gated)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(B,) Q values."""
@@ -261,7 +305,7 @@ class Critic(nn.Module):
     def state_part(self, obs: torch.Tensor, language: LanguageFeatures) -> torch.Tensor:
         """(B, 256) pre-activation of the hidden layer without its action block (bias included), from
         observations and this critic's language features."""
-        return joint_linear(self.head_state, self.observation(obs), language)
+        return joint_linear(self.head_state, observation_features(self, obs, language), language)
 
     def q_from(self, state_part: torch.Tensor, action: torch.Tensor, last_use: bool = False) -> torch.Tensor:
         """(B,) Q values from :meth:`state_part` and actions. ``last_use``: ``state_part`` is not needed
@@ -298,10 +342,11 @@ class Critics(nn.Module):
         one_hot: bool = False,
         count: int = 2,
         hidden_layers: int = 1,
+        gated: bool = False,
     ):
         super().__init__()
         self.members = nn.ModuleList(
-            Critic(observation_size, action_size, vocabulary_size, one_hot, hidden_layers)
+            Critic(observation_size, action_size, vocabulary_size, one_hot, hidden_layers, gated)
             for _ in range(count)
         )
 

@@ -12,7 +12,7 @@ import torch
 
 from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.agent.lcsac import Sizes
-from lanro.agent.networks import Actor, Instructions, LanguageFeatures, hidden_layers_of
+from lanro.agent.networks import Actor, Instructions, LanguageFeatures, hidden_layers_of, language_gated
 from lanro.agent.normaliser import ObservationNormaliser
 from lanro.agent.squashed_gaussian import squashed_sample
 from lanro.env.modes import Mode
@@ -79,8 +79,8 @@ class PolicySnapshot:
 
     def policy(self, sizes: Sizes, one_hot: bool, deterministic: bool) -> AgentPolicy:
         """An :class:`AgentPolicy` with these weights."""
-        layers = hidden_layers_of(self.actor)
-        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot, layers)
+        layers, gated = hidden_layers_of(self.actor), language_gated(self.actor)
+        actor = Actor(sizes.observation, sizes.action, sizes.vocabulary, one_hot, layers, gated)
         actor.load_state_dict({k: torch.from_numpy(v) for k, v in self.actor.items()})
         normaliser = ObservationNormaliser(sizes.observation)
         normaliser.load_state({k: torch.from_numpy(v) for k, v in self.normaliser.items()})

@@ -116,6 +116,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="256-unit hidden layers of the actor and critics after the joint one (1: the paper's)",
     )
     sac.add_argument(
+        "--language-gate",
+        action="store_true",
+        help="the instruction scales each observation feature of the actor and critics (a gate per "
+        "feature, starting at 1), instead of only joining them",
+    )
+    sac.add_argument(
         "--critics",
         type=positive_int,
         help="critics, each with a target copy (default 2; --preset paper: 1, the paper's; more than "
@@ -255,6 +261,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         bc_weight=bc,
         bc_normalise=args.bc_normalise,
         hidden_layers=args.hidden_layers,
+        language_gate=args.language_gate,
     )
     if args.preset == "paper":
         config = dataclasses.replace(config, clip_target=False)
