@@ -14,8 +14,8 @@ stop are not printed; every other unraisable exception is reported as usual.
 Where the interrupt lands inside ``exec`` or ``eval`` of source text (``dataclasses`` and
 ``collections.namedtuple`` build code that way), CPython also sets a process-wide flag, "a
 KeyboardInterrupt went unhandled", that no later ``except`` clears; run as ``python -m``, the
-interpreter then kills itself with SIGINT at exit, so the shell sees "killed by signal 2" instead of
-the command's exit code 130. :func:`forget_unhandled_interrupt`
+interpreter then kills itself with SIGINT at exit, so the parent process sees it killed by signal 2
+rather than exiting with the command's code 130. :func:`forget_unhandled_interrupt`
 clears that flag once the command has handled its stop.
 """
 
