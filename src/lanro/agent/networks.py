@@ -204,11 +204,6 @@ def language_gated(state: dict) -> bool:
     return any(key.startswith("gate.") for key in state)
 
 
-def gate_of(gated: bool) -> LanguageGate | None:
-    """A :class:`LanguageGate`, or none."""
-    return LanguageGate() if gated else None
-
-
 def observation_features(
     network: Actor | Critic, obs: torch.Tensor, language: LanguageFeatures
 ) -> torch.Tensor:
@@ -238,7 +233,7 @@ class Actor(nn.Module):
         self.trunk = nn.Linear(fan_in, HIDDEN)
         self.deeper = deeper_layers(hidden_layers)
         self.heads = nn.Linear(HIDDEN, 2 * action_size)  # the mean and log-std heads side by side
-        self.gate = gate_of(gated)
+        self.gate = LanguageGate() if gated else None
 
     def distribution(self, obs: torch.Tensor, tokens: Instructions) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log-std (clamped to [-20, 2]) of the pre-squash Gaussian."""
@@ -296,7 +291,7 @@ class Critic(nn.Module):
         for parameter in (self.head_state.weight, self.head_state.bias, self.head_action.weight):
             nn.init.uniform_(parameter, -bound, bound)
         self.deeper = deeper_layers(hidden_layers)  # made last: the paper's layers keep their init
-        self.gate = gate_of(gated)
+        self.gate = LanguageGate() if gated else None
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, tokens: Instructions) -> torch.Tensor:
         """(B,) Q values."""
