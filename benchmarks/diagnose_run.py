@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/diagnose_run.py RUN [--states 30]
 
 - the training episodes, in blocks of 200: the share that touched the named object at some step and
-  the share with a wrong-object contact (from the saved replay buffer);
+  the share with a wrong-object contact (from the saved replay buffer); then the same in blocks of
+  2,000, and in how many of the last 50 blocks of 200 each of the two leads;
 - the critic: Q at the transitions with reward 0 against the others, and at states a few steps after
   the start, Q of a unit action towards the named object, towards the other one, upwards and zero,
   with how often it prefers the named object (0.5 is chance);
@@ -36,6 +37,25 @@ def q_values(agent, states: np.ndarray, actions: np.ndarray, tokens: np.ndarray)
     return values.min(0).values.numpy()
 
 
+def contact_summary(touched: np.ndarray, wrong: np.ndarray, block: int = 200, last: int = 50) -> list[str]:
+    """Lines summing up per-episode flags (named object touched, wrong-object contact): their shares in
+    blocks of ``10 * block`` episodes, and in how many of the ``last`` blocks of ``block`` (whole
+    blocks only) the named object leads, the other one leads, or the two tie."""
+    big = 10 * block
+    named_shares = " / ".join(f"{touched[s : s + big].mean():.3g}" for s in range(0, len(touched), big))
+    wrong_shares = " / ".join(f"{wrong[s : s + big].mean():.3g}" for s in range(0, len(wrong), big))
+    whole = len(touched) // block
+    blocks = range(max(0, whole - last), whole)
+    named = np.array([touched[b * block : (b + 1) * block].mean() for b in blocks])
+    other = np.array([wrong[b * block : (b + 1) * block].mean() for b in blocks])
+    return [
+        f"  blocks of {big}: named object {named_shares}",
+        f"  blocks of {big}: wrong-object contact {wrong_shares}",
+        f"  of the last {len(named)} blocks of {block}: the named object leads in {(named > other).sum()},"
+        f" the other in {(named < other).sum()}, tied in {(named == other).sum()}",
+    ]
+
+
 def replay_report(agent, replay: Path) -> None:
     """Episode outcomes over time and Q at rewarded transitions."""
     index = json.loads((replay / "episodes.json").read_text())
@@ -49,6 +69,7 @@ def replay_report(agent, replay: Path) -> None:
             f"  episodes {block:>6}-{block + 199:<6} touched the named object {touched[part].mean():.2f}"
             f", wrong-object contact {wrong[part].mean():.2f}"
         )
+    print("\n".join(contact_summary(touched, wrong)))
     states, actions = np.load(replay / "state.npy"), np.load(replay / "action.npy")
     tokens = np.load(replay / "instruction.npy")
     rewarded = np.flatnonzero(reward == 0)[:500]
