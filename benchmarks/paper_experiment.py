@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from lanro.collect.cli import main as collect
+from lanro.commands import given_options
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.eval.cli import main as evaluate
@@ -660,9 +661,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.results is None:
         args.results = RESULTS / ("quarter" if args.preset == "quarter" else "paper")
-    if args.preset:  # options given explicitly still win
+    if args.preset:  # options given explicitly still win, even when given their default value
+        typed = given_options(parser, argv)
         for name, value in (SMALL if args.preset == "small" else QUARTER).items():
-            if getattr(args, name) == parser.get_default(name):
+            if name not in typed:
                 setattr(args, name, value)
     args.relabel_reward = args.relabel_reward or "signal"
     return args

@@ -70,6 +70,22 @@ def test_the_quarter_preset_studies_two_dataset_sizes_of_a_policy_often_at_the_w
     assert paper_experiment.parse_args(["--preset", "quarter", "--episodes", "80"]).episodes == [80]
 
 
+@pytest.mark.parametrize("preset", ["small", "quarter"])
+def test_an_option_typed_with_its_default_value_is_not_replaced_by_the_preset(preset):
+    """``--preset quarter --episodes 2000`` studies 2,000 episodes, though 2,000 is also the default."""
+    parser_defaults = paper_experiment.parse_args([])
+    values = paper_experiment.SMALL if preset == "small" else paper_experiment.QUARTER
+    for name, value in values.items():
+        default = getattr(parser_defaults, name)
+        if default == value or default is None:
+            continue
+        typed = default if isinstance(default, list) else [default]
+        flag = "--" + name.replace("_", "-")
+        args = paper_experiment.parse_args(["--preset", preset, flag, *map(str, typed)])
+        assert getattr(args, name) == default, name
+        assert getattr(paper_experiment.parse_args(["--preset", preset]), name) == value, name
+
+
 def kept_offline_run(folder: Path, name: str, successes: list[float]) -> None:
     """A kept offline cell as paper_experiment writes it: its config and one metrics row per evaluation."""
     run = folder / name
