@@ -42,18 +42,18 @@ def contact_summary(touched: np.ndarray, wrong: np.ndarray, block: int = 200, la
     blocks of ``10 * block`` episodes, and in how many of the ``last`` blocks of ``block`` (whole
     blocks only) the named object leads, the other one leads, or the two tie."""
     big = 10 * block
-    named_shares = " / ".join(f"{touched[s : s + big].mean():.3g}" for s in range(0, len(touched), big))
-    wrong_shares = " / ".join(f"{wrong[s : s + big].mean():.3g}" for s in range(0, len(wrong), big))
     whole = len(touched) // block
-    blocks = range(max(0, whole - last), whole)
-    named = np.array([touched[b * block : (b + 1) * block].mean() for b in blocks])
-    other = np.array([wrong[b * block : (b + 1) * block].mean() for b in blocks])
-    return [
-        f"  blocks of {big}: named object {named_shares}",
-        f"  blocks of {big}: wrong-object contact {wrong_shares}",
-        f"  of the last {len(named)} blocks of {block}: the named object leads in {(named > other).sum()},"
-        f" the other in {(named < other).sum()}, tied in {(named == other).sum()}",
-    ]
+    starts = [b * block for b in range(max(0, whole - last), whole)]
+    lines = []
+    for label, flags in (("named object", touched), ("wrong-object contact", wrong)):
+        shares = " / ".join(f"{flags[s : s + big].mean():.3g}" for s in range(0, len(flags), big))
+        lines.append(f"  blocks of {big}: {label} {shares}")
+    named, other = (np.array([flags[s : s + block].mean() for s in starts]) for flags in (touched, wrong))
+    lines.append(
+        f"  of the last {len(starts)} blocks of {block}: the named object leads in {(named > other).sum()},"
+        f" the other in {(named < other).sum()}, tied in {(named == other).sum()}"
+    )
+    return lines
 
 
 def replay_report(agent, replay: Path) -> None:
