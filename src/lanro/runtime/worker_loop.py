@@ -8,6 +8,7 @@ import os
 import queue
 import signal
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -69,7 +70,8 @@ def stop_workers(
 
     Once a worker was stopped, what this process still had queued for it will never be read: the
     ``queues`` it shared with the workers then drop their unsent data instead of holding this
-    process's exit until a pipe nobody reads drains (forever, for a payload larger than the pipe)."""
+    process's exit until a pipe nobody reads drains (forever, for a payload larger than the pipe), and
+    their feeder threads are let finish here (see :func:`finish_feeders`)."""
     stopped = False
     for process in processes:
         if interrupted and process.is_alive():
@@ -83,3 +85,23 @@ def stop_workers(
     if stopped:
         for shared in queues:
             shared.cancel_join_thread()
+        finish_feeders(queues)
+
+
+def finish_feeders(queues: Sequence[mp.Queue], timeout: float = 2.0) -> None:
+    """Close ``queues`` and wait up to ``timeout`` in all for the feeder threads that write their data
+    into the pipes to end.
+
+    A feeder thread holds the last references to its queue's semaphores once the queue itself is
+    gone, so the semaphores' finaliser (unlink the name, then tell multiprocessing's resource tracker)
+    runs in that thread. Once the exit no longer waits for it (a cancelled join), a feeder still ending
+    as the interpreter shuts down is cut off between the two steps, and the tracker reports a leaked
+    semaphore it then cannot find. A feeder that ends here ran nothing of the kind (this process still
+    holds its queues); one still blocked on a full pipe after ``timeout`` stays blocked and holds its
+    semaphores to the end, where the exit handler releases them in the main thread."""
+    deadline = time.monotonic() + timeout
+    for shared in queues:
+        shared.close()
+        feeder = getattr(shared, "_thread", None)  # CPython's feeder thread (3.8 to 3.13), if started
+        if isinstance(feeder, threading.Thread):
+            feeder.join(max(0.0, deadline - time.monotonic()))
