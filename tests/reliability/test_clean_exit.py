@@ -56,76 +56,51 @@ def test_an_interrupt_swallowed_inside_exec_still_exits_130(tmp_path):
     assert done.stderr.strip() == "lanro-test: interrupted; nothing was written", done.stderr
 
 
+STOPPED_WORKER = """
+import multiprocessing as mp
+import os
+import threading
+import time
+
+from lanro.runtime.worker_loop import serve, start_workers, stop_workers
+
+def busy(task) -> None:
+    time.sleep(3600)  # never takes the next task
+
+def worker(tasks, results, parent) -> None:
+    serve(tasks, results, parent, busy)
+
+if __name__ == "__main__":
+    context = mp.get_context("spawn")
+    tasks, results = context.Queue(), context.Queue()
+    process = context.Process(target=worker, args=(tasks, results, os.getpid()), daemon=True)
+    start_workers([process])
+    tasks.put("first")  # starts this process's feeder thread for the task queue
+    {more}
+    time.sleep(1.0)
+    stop_workers([process], interrupted=True, queues=[tasks, results])
+    print("stopped", threading.active_count(), flush=True)
+"""
+
+
 def test_stopped_workers_do_not_hold_the_exit_for_data_nobody_reads(tmp_path):
     """A payload larger than a pipe, still queued for a worker that was stopped, would keep the
     queue's feeder thread writing forever, and the interpreter waits for it at exit: the process must
     end within seconds of stopping its workers."""
-    done = run_module(
-        tmp_path / "stopped_workers.py",
-        """
-        import multiprocessing as mp
-        import os
-        import time
-
-        from lanro.runtime.worker_loop import serve, start_workers, stop_workers
-
-        def busy(task) -> None:
-            time.sleep(3600)  # never takes the next task
-
-        def worker(tasks, results, parent) -> None:
-            serve(tasks, results, parent, busy)
-
-        if __name__ == "__main__":
-            context = mp.get_context("spawn")
-            tasks, results = context.Queue(), context.Queue()
-            process = context.Process(target=worker, args=(tasks, results, os.getpid()), daemon=True)
-            start_workers([process])
-            tasks.put("first")
-            tasks.put(b"x" * (4 << 20))  # 4 MiB: more than a pipe holds, so the feeder blocks
-            time.sleep(2.0)
-            stop_workers([process], interrupted=True, queues=[tasks, results])
-            print("stopped", flush=True)
-        """,
-        timeout=60.0,
-    )
-    assert done.returncode == 0 and done.stdout.strip() == "stopped", (done.returncode, done.stderr)
+    more = 'tasks.put(b"x" * (4 << 20))  # 4 MiB: more than a pipe holds, so the feeder blocks'
+    done = run_module(tmp_path / "stopped_workers.py", STOPPED_WORKER.format(more=more), timeout=60.0)
+    assert done.returncode == 0 and done.stdout.startswith("stopped"), (done.returncode, done.stderr)
 
 
 def test_stopping_workers_leaves_no_feeder_thread_to_run_at_the_exit(tmp_path):
     """A queue's feeder thread holds the last references to its semaphores once the command drops the
     queue. One that ends only as the interpreter shuts down is cut off inside their finaliser, after
     the unlink and before the resource tracker is told, and the tracker then warns of a leaked
-    semaphore it cannot find (seen after a process-group Ctrl-C of a collection, about one run in 20).
+    semaphore it cannot find (seen after a process-group Ctrl-C of a collection, about one run in 40).
     So stopped workers' queues are closed and their idle feeder threads have ended when
     ``stop_workers`` returns: only the main thread is left."""
-    done = run_module(
-        tmp_path / "stopped_feeders.py",
-        """
-        import multiprocessing as mp
-        import os
-        import threading
-        import time
-
-        from lanro.runtime.worker_loop import serve, start_workers, stop_workers
-
-        def busy(task) -> None:
-            time.sleep(3600)
-
-        def worker(tasks, results, parent) -> None:
-            serve(tasks, results, parent, busy)
-
-        if __name__ == "__main__":
-            context = mp.get_context("spawn")
-            tasks, results = context.Queue(), context.Queue()
-            process = context.Process(target=worker, args=(tasks, results, os.getpid()), daemon=True)
-            start_workers([process])
-            tasks.put("first")  # starts this process's feeder thread for the task queue
-            time.sleep(1.0)
-            stop_workers([process], interrupted=True, queues=[tasks, results])
-            print(threading.active_count(), flush=True)
-        """,
-    )
-    assert done.returncode == 0 and done.stdout.strip() == "1", (done.stdout, done.stderr)
+    done = run_module(tmp_path / "stopped_feeders.py", STOPPED_WORKER.format(more="pass"))
+    assert done.returncode == 0 and done.stdout.strip() == "stopped 1", (done.stdout, done.stderr)
 
 
 def test_a_signal_taken_by_another_thread_still_waits_for_the_end_of_a_deferred_block():
