@@ -256,6 +256,29 @@ def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(
     assert json.loads((out / "config.json").read_text())["sac"]["bc_normalise"] is True
 
 
+def test_each_offline_cell_of_the_grid_is_resumed_under_its_own_settings(noisy_default, tmp_path, capsys):
+    """A scratch cell the grid finished (or was interrupted in) is picked up again under that cell's
+    own settings: it was checked against the last cell's (another dataset or seed), so an interrupted
+    cell of seed 0 in a study of seeds 0 and 1 was started over from its first update."""
+    episodes = LanroDataset(noisy_default).num_episodes
+    argv = ["--skip-online", "--modes", "default", "--methods", "lcsac", "--seeds", "0", "1"]
+    argv += ["--episodes", str(episodes), "--offline-steps", "3", "--eval-episodes", "1"]
+    args = paper_experiment.parse_args(
+        [*argv, "--out", str(tmp_path / "out"), "--results", str(tmp_path / "kept")]
+    )
+    shutil.copytree(
+        noisy_default,
+        args.out / "data" / paper_experiment.offline_dataset_name(args, "default", episodes, "raw"),
+    )
+    paper_experiment.offline_grid(args)
+    first = capsys.readouterr().out
+    assert first.count(": ran (") == 2, first
+    shutil.rmtree(args.results / "offline" / f"default-{episodes}-raw-0")  # as if its copy was lost
+    paper_experiment.offline_grid(args)
+    again = capsys.readouterr().out
+    assert "raw    seed 0: done before" in again and again.count("kept in") == 1, again
+
+
 def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does_not():
     rates = [0.0, 0.02, 0.1]
     assert paper_experiment.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
