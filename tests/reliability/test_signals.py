@@ -129,6 +129,32 @@ def test_a_signalled_training_resumes(tmp_path, inputs):
     assert [row["updates"] for row in RunDirectory(Path(out)).metrics()] == list(range(10, 201, 10))
 
 
+# Imported first (via PYTHONPATH): as the command's own module starts to load (its libraries load
+# after it, Ctrl-C held back), writes the marker the test waits for, then waits until the test's Ctrl-C
+# is pending, so the signal always lands while the libraries load. A fixed sleep in the test did not:
+# on a loaded machine the command sometimes finished first (CI, stop 31)
+PAUSE_IN_COMMAND_IMPORT = """
+import os, signal, sys, time
+
+
+class PauseAtCommandImport:
+    def __init__(self):
+        self.done = False
+
+    def find_spec(self, name, path=None, target=None):
+        if not self.done and name.startswith("lanro.") and name.endswith(".cli"):
+            self.done = True
+            open(os.environ["LANRO_TEST_MARKER"], "w").close()
+            deadline = time.monotonic() + 10  # another thread may take the signal; go on after 10 s
+            while signal.SIGINT not in signal.sigpending() and time.monotonic() < deadline:
+                time.sleep(0.01)
+        return None
+
+
+sys.meta_path.insert(0, PauseAtCommandImport())
+"""
+
+
 @pytest.mark.parametrize(
     "script", ["lanro-relabel", "lanro-train", "lanro-eval", "lanro-data", "lanro-collect"]
 )
@@ -148,17 +174,21 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path, inputs, script):
         "lanro-data": ["info", inputs / "def-small"],
         "lanro-collect": ["--episodes", "2", "--out", tmp_path / "x"],
     }[script]
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(PAUSE_IN_COMMAND_IMPORT)
+    marker = tmp_path / "loading"
     executable = Path(sys.executable).parent / script
     process = subprocess.Popen(
         [str(executable), *map(str, argv)],
-        env=ENV,
+        env={**ENV, "PYTHONPATH": str(hook), "LANRO_TEST_MARKER": str(marker)},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=default_sigint,
     )
     try:
-        time.sleep(0.3)  # importing torch and pybullet takes about a second
+        wait_for(marker.exists)
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=60)
     finally:
