@@ -8,7 +8,9 @@ each choice of the sample-efficient configuration is a measured fact (docs/resul
 Runs go to ``--out`` (scratch, resumable: a finished run is skipped, an interrupted one resumed); the
 small files of each (``config.json``, ``metrics.jsonl``) are copied after every run into
 ``docs/results/ablations/<mode>-<hindsight>-<variant>-s<seed>/``, so the report regenerates from the
-repository. ``--report`` prints the success at fixed env-step budgets for every copied run.
+repository. ``--report`` prints the success at fixed env-step budgets for every copied run, and for
+every variant of the grid's loop (``quarter-*``) its final policy against the grid cell of the same
+mode, method and seed (``docs/results/quarter/online/``), the difference paired by seed.
 """
 
 from __future__ import annotations
@@ -20,11 +22,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from paper_experiment import final_evaluation, run_cell
+from paper_experiment import METHODS, MODES, final_evaluation, mean_interval, run_cell
 from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
 RESULTS = ALL_RESULTS / "ablations"
+GRID = ALL_RESULTS / "quarter" / "online"
 # the base every variant changes: lanro-train's defaults when the ablations were run (50 cycles of 2
 # episodes per worker and 30 updates, the fixed share); argparse lets a variant's option win
 BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
@@ -151,6 +154,55 @@ def report() -> None:
         )
 
 
+def final_success(folder: Path) -> float | None:
+    """The success of a run's final policy over its largest kept final evaluation, if any."""
+    summaries = sorted(folder.glob("eval-final-*.json"), key=lambda p: int(p.stem.rsplit("-", 1)[1]))
+    if not summaries:
+        return None
+    return float(json.loads(summaries[-1].read_text())["success_rate"])
+
+
+def against_grid(ablations: Path = RESULTS, grid: Path = GRID) -> str:
+    """Markdown table of every variant of the grid's loop against the grid: per variant, mode and
+    method, the final policies of the variant's seeds and of the grid's cells of the same seeds, and
+    the difference paired by seed with its 95 % t interval; then each variant over all its pairs."""
+    method_of = {hindsight: method for method, hindsight in METHODS.items()}
+    pairs: dict[tuple[str, str, str], dict[int, tuple[float, float]]] = {}
+    for folder in sorted(ablations.glob("*-quarter-*-s*")):
+        head, _, seed = folder.name.rpartition("-s")
+        mode, hindsight, variant = head.split("-", 2)
+        method = method_of.get(hindsight)
+        here = final_success(folder)
+        if method is None or here is None or not seed.isdigit():
+            continue
+        there = final_success(grid / f"{mode}-{method}-{seed}")
+        if there is not None:
+            pairs.setdefault((variant, mode, method), {})[int(seed)] = (here, there)
+    lines = [
+        "| variant | mode | method | seeds | variant's final policy | the grid's | variant - grid (paired) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    by_variant: dict[str, list[tuple[float, float]]] = {}
+    for (variant, mode, method), by_seed in sorted(
+        pairs.items(), key=lambda i: (i[0][0], order[i[0][1]], i[0][2])
+    ):
+        seeds = sorted(by_seed)
+        here = [by_seed[s][0] for s in seeds]
+        there = [by_seed[s][1] for s in seeds]
+        by_variant.setdefault(variant, []).extend(by_seed[s] for s in seeds)
+        lines.append(
+            f"| {variant} | {mode} | {method.upper()} | {', '.join(map(str, seeds))} | "
+            f"{mean_interval(here, rate=True)} | {mean_interval(there, rate=True)} | "
+            f"{mean_interval([a - b for a, b in zip(here, there, strict=True)])} |"
+        )
+    for variant, both in sorted(by_variant.items()):
+        if len(both) > 1:
+            gains = [a - b for a, b in both]
+            lines.append(f"| {variant} | every cell | | {len(both)} pairs | | | {mean_interval(gains)} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """Run the asked variants one after another, then print the report."""
     parser = argparse.ArgumentParser(
@@ -197,6 +249,8 @@ def main() -> None:
                     final_evaluation(args.out / name, RESULTS / name, args.final_episodes)
                 print(f"{name}: {status} ({time.perf_counter() - started:.0f} s)", flush=True)
     report()
+    print()
+    print(against_grid())
 
 
 if __name__ == "__main__":

@@ -298,3 +298,28 @@ def test_a_lender_dataset_without_its_model_is_named_with_the_fix(noisy_default,
     with pytest.raises(SystemExit, match=f"hipss-default-{episodes}-raw: remove the dataset"):
         paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
     assert sorted(p.name for p in (tmp_path / "data").iterdir()) == sorted(names)  # nothing written
+
+
+def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_path):
+    def final(folder: Path, success: float) -> None:
+        folder.mkdir(parents=True)
+        (folder / "eval-final-200.json").write_text(json.dumps({"success_rate": success, "episodes": 200}))
+
+    ablations, grid = tmp_path / "ablations", tmp_path / "grid"
+    for seed, (here, there) in enumerate([(0.3, 0.1), (0.4, 0.1)]):
+        final(ablations / f"shape-heir-quarter-target-entropy-0-s{seed}", here)
+        final(grid / f"shape-heir-{seed}", there)
+    final(ablations / "default-none-quarter-target-entropy-0-s0", 0.5)
+    final(grid / "default-lcsac-0", 0.4)
+    final(ablations / "color-heir-quarter-target-entropy-0-s0", 0.2)  # no grid cell: not paired
+    final(ablations / "default-heir-alpha-0.2-s0", 0.9)  # not of the grid's loop: not paired
+    final(grid / "default-heir-0", 0.1)
+    table = online_ablations.against_grid(ablations, grid).splitlines()
+    assert table[2:] == [
+        "| quarter-target-entropy-0 | default | LCSAC | 0 | 0.50 | 0.40 | 0.10 |",
+        # the gains 0.2 and 0.3: 0.25 +- 12.706 * 0.0707 / sqrt(2)
+        "| quarter-target-entropy-0 | shape | HEIR | 0, 1 | 0.35 (0.00 to 0.99) | 0.10 (0.10 to 0.10) "
+        "| 0.25 (-0.39 to 0.89) |",
+        # the gains 0.1, 0.2 and 0.3: 0.2 +- 4.303 * 0.1 / sqrt(3)
+        "| quarter-target-entropy-0 | every cell | | 3 pairs | | | 0.20 (-0.05 to 0.45) |",
+    ]
