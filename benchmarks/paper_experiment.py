@@ -38,8 +38,10 @@ from lanro.eval.cli import main as evaluate
 from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.cli import main as relabel
+from lanro.train.cli import build_parser, check_options, new_config
 from lanro.train.cli import main as train
 from lanro.train.offline import OFFLINE_BC_WEIGHT
+from lanro.train.online import OnlineConfig
 from results_files import RESULTS, keep, kept
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}
@@ -107,8 +109,9 @@ def run_cell(out: Path, args: list[str], target: int, key: str, settings: dict) 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
     """Whether the repository already keeps this cell finished (``docs/results``), trained with these
     ``settings`` (config.json fields, ``sac.bc_weight`` for a nested one; ``dataset``: the name of its
-    one dataset). Then the grid reuses it, so a rerun in a fresh checkout (the scratch runs gone) only
-    runs the cells that are missing."""
+    one dataset; ``online_config``: the whole config an online cell's command resolves to, so that a
+    changed default of ``lanro-train`` runs the cell again instead of reusing it). Then the grid reuses
+    it, so a rerun in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
     return finished(kept_to, target, key) and same_settings(kept_to, settings)
 
 
@@ -122,6 +125,13 @@ def same_settings(run: Path, settings: dict) -> bool:
     dataset_name = expected.pop("dataset", None)  # offline: the dataset's name, which holds its settings
     if dataset_name is not None and [Path(p).name for p in config.get("datasets", [])] != [dataset_name]:
         return False
+    whole = expected.pop("online_config", None)
+    if whole is not None:
+        try:  # read as lanro-train reads it, so a config written before a field was added still compares
+            if OnlineConfig.from_dict(config).as_dict() != whole:
+                return False
+        except (KeyError, TypeError, ValueError):
+            return False
     return all(config_value(config, name) == value for name, value in expected.items())
 
 
@@ -166,6 +176,14 @@ def online_cell(args: argparse.Namespace, mode: str, method: str, seed: int) -> 
     ]
 
 
+def resolved_online_config(argv: list[str]) -> dict:
+    """The config ``lanro-train argv`` writes for an online run (every default applied), as a dict."""
+    parser = build_parser()
+    options = parser.parse_args(argv)
+    check_options(options, given_options(parser, argv))
+    return new_config(options)[0].as_dict()
+
+
 def online_grid(args: argparse.Namespace) -> list[Path]:
     """Every (mode, method, seed) online cell."""
     runs = []
@@ -185,6 +203,8 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                     "updates_per_cycle": args.updates_per_cycle,
                     "eval_episodes": args.eval_episodes,
                 }
+                cell = online_cell(args, mode, method, seed)
+                settings["online_config"] = resolved_online_config(cell)
                 final = kept_to / f"eval-final-{args.final_episodes}.json"
                 if kept_finished(kept_to, epochs, "epoch", settings) and (
                     not args.final_episodes or final.is_file()
@@ -193,7 +213,7 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
                     runs.append(kept_to)
                     continue
                 started = time.perf_counter()
-                status = run_cell(out, online_cell(args, mode, method, seed), epochs, "epoch", settings)
+                status = run_cell(out, cell, epochs, "epoch", settings)
                 keep(out, kept_to)
                 if args.final_episodes:
                     final_evaluation(out, kept_to, args.final_episodes)

@@ -323,3 +323,31 @@ def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_
         # the gains 0.1, 0.2 and 0.3: 0.2 +- 4.303 * 0.1 / sqrt(3)
         "| quarter-target-entropy-0 | every cell | | 3 pairs | | | 0.20 (-0.05 to 0.45) |",
     ]
+
+
+def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_command_to_the_same_config(
+    tmp_path,
+):
+    args = paper_experiment.parse_args(["--preset", "quarter", "--skip-offline"])
+    resolved = paper_experiment.resolved_online_config(paper_experiment.online_cell(args, "shape", "heir", 1))
+    kept = tmp_path / "shape-heir-1"
+    kept.mkdir()
+    (kept / "metrics.jsonl").write_text('{"epoch": 15, "eval_success": 0.2}\n')
+    settings = {"seed": 1, "online_config": resolved}
+    written = json.loads(json.dumps(resolved))  # as config.json holds it
+    (kept / "config.json").write_text(json.dumps(written))
+    assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    # written before the ensemble and the language gate existed: still the same config
+    old = json.loads(json.dumps(written))
+    for name in ("critics", "target_critics", "language_gate", "target_entropy"):
+        old["sac"].pop(name)
+    old["sac"]["twin_critics"] = True
+    (kept / "config.json").write_text(json.dumps(old))
+    assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    # a default of lanro-train changed since (here the temperature's target): run again, not reused
+    changed = json.loads(json.dumps(written))
+    changed["sac"]["target_entropy"] = 0.0
+    (kept / "config.json").write_text(json.dumps(changed))
+    assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    (kept / "config.json").write_text('{"trainer": "online"}')  # not a config lanro-train can read
+    assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
