@@ -193,18 +193,9 @@ def online_grid(args: argparse.Namespace) -> list[Path]:
             for seed in args.seeds:
                 out = args.out / "online" / f"{mode}-{method}-{seed}"
                 kept_to = args.results / "online" / out.name
-                settings = {
-                    "mode": mode,
-                    "hindsight": METHODS[method],
-                    "seed": seed,
-                    "epochs": epochs,
-                    "cycles": args.cycles,
-                    "episodes_per_worker": args.episodes_per_worker,
-                    "updates_per_cycle": args.updates_per_cycle,
-                    "eval_episodes": args.eval_episodes,
-                }
                 cell = online_cell(args, mode, method, seed)
-                settings["online_config"] = resolved_online_config(cell)
+                # the whole config holds mode, method, seed, epochs, loop and evaluation episodes
+                settings = {"online_config": resolved_online_config(cell)}
                 final = kept_to / f"eval-final-{args.final_episodes}.json"
                 if kept_finished(kept_to, epochs, "epoch", settings) and (
                     not args.final_episodes or final.is_file()
