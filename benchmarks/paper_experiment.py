@@ -38,9 +38,9 @@ from lanro.eval.cli import main as evaluate
 from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.relabel.cli import main as relabel
-from lanro.train.cli import build_parser, check_options, new_config
+from lanro.train.cli import build_parser, check_options, new_config, offline_config
 from lanro.train.cli import main as train
-from lanro.train.offline import OFFLINE_BC_WEIGHT
+from lanro.train.offline import OFFLINE_BC_WEIGHT, OfflineConfig
 from lanro.train.online import OnlineConfig
 from results_files import RESULTS, keep, kept
 
@@ -109,8 +109,9 @@ def run_cell(out: Path, args: list[str], target: int, key: str, settings: dict) 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
     """Whether the repository already keeps this cell finished (``docs/results``), trained with these
     ``settings`` (config.json fields, ``sac.bc_weight`` for a nested one; ``dataset``: the name of its
-    one dataset; ``online_config``: the whole config an online cell's command resolves to, so that a
-    changed default of ``lanro-train`` runs the cell again instead of reusing it). Then the grid reuses
+    one dataset; ``online_config`` / ``offline_config``: the whole config a cell's command resolves to,
+    an offline one without its datasets' paths, so that a changed default of ``lanro-train`` runs the
+    cell again instead of reusing it). Then the grid reuses
     it, so a rerun in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
     return finished(kept_to, target, key) and same_settings(kept_to, settings)
 
@@ -125,12 +126,17 @@ def same_settings(run: Path, settings: dict) -> bool:
     dataset_name = expected.pop("dataset", None)  # offline: the dataset's name, which holds its settings
     if dataset_name is not None and [Path(p).name for p in config.get("datasets", [])] != [dataset_name]:
         return False
-    whole = expected.pop("online_config", None)
-    if whole is not None:
+    for key, kind in (("online_config", OnlineConfig), ("offline_config", OfflineConfig)):
+        whole = expected.pop(key, None)
+        if whole is None:
+            continue
         try:  # read as lanro-train reads it, so a config written before a field was added still compares
-            if OnlineConfig.from_dict(config).as_dict() != whole:
-                return False
+            kept_config = kind.from_dict(config).as_dict()
         except (KeyError, TypeError, ValueError):
+            return False
+        if kind is OfflineConfig:
+            kept_config.pop("datasets")  # the scratch and kept paths differ: compared by name above
+        if kept_config != whole:
             return False
     return all(config_value(config, name) == value for name, value in expected.items())
 
@@ -182,6 +188,17 @@ def resolved_online_config(argv: list[str]) -> dict:
     options = parser.parse_args(argv)
     check_options(options, given_options(parser, argv))
     return new_config(options)[0].as_dict()
+
+
+def resolved_offline_config(argv: list[str], mode: str) -> dict:
+    """The config ``lanro-train argv`` writes for an offline run on datasets of ``mode`` (every default
+    applied; the datasets need not exist yet), as a dict without the datasets' paths."""
+    parser = build_parser()
+    options = parser.parse_args(argv)
+    check_options(options, given_options(parser, argv))
+    config = offline_config(options, [Path(path) for path in options.dataset], mode).as_dict()
+    config.pop("datasets")
+    return config
 
 
 def online_grid(args: argparse.Namespace) -> list[Path]:
@@ -422,17 +439,11 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
 
 def offline_settings(args: argparse.Namespace, mode: str, episodes: int, name: str, seed: int) -> dict:
     """The settings an offline cell is kept (and resumed) under (see :func:`kept_finished`): its
-    updates, seed, evaluation, relabelled share, behaviour cloning and its dataset's name."""
-    return {
-        "mode": mode,
-        "seed": seed,
-        "steps": args.offline_steps,
-        "eval_episodes": args.eval_episodes,
-        "relabel_ratio": args.relabel_ratio if name != "raw" else None,
-        "dataset": offline_dataset_name(args, mode, episodes, name),
-        "sac.bc_normalise": args.bc_normalise,
-        "sac.bc_weight": OFFLINE_BC_WEIGHT if args.bc_weight is None else args.bc_weight,
-    }
+    dataset's name (which holds the dataset's settings) and the whole config ``lanro-train`` resolves
+    the cell's command to, so that a changed offline default runs the cell again instead of reusing it."""
+    dataset_name = offline_dataset_name(args, mode, episodes, name)
+    cell = offline_cell(args, args.out / "data" / dataset_name, seed, relabelled=name != "raw")
+    return {"dataset": dataset_name, "offline_config": resolved_offline_config(cell, mode)}
 
 
 def offline_grid(args: argparse.Namespace) -> list[Path]:

@@ -351,3 +351,51 @@ def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_comman
     assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
     (kept / "config.json").write_text('{"trainer": "online"}')  # not a config lanro-train can read
     assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
+
+
+def test_a_kept_offline_cell_is_reused_only_while_lanro_train_resolves_its_command_to_the_same_config(
+    tmp_path,
+):
+    args = paper_experiment.parse_args(["--preset", "quarter", "--skip-online", "--bc-weight", "10"])
+    settings = paper_experiment.offline_settings(args, "default", 1000, "heir", 2)
+    assert settings["dataset"] == "default-1000-heir-held"  # the preset relabels with the held rule
+    kept = tmp_path / "default-1000-heir-held-2"
+    kept.mkdir()
+    (kept / "metrics.jsonl").write_text('{"updates": 3000, "eval_success": 0.3}\n')
+    written = {**settings["offline_config"], "datasets": ["/elsewhere/data/default-1000-heir-held"]}
+    (kept / "config.json").write_text(json.dumps(written))
+    assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert written["sac"]["bc_weight"] == 10.0 and written["relabel_ratio"] == 0.25
+    # written before the ensemble and the language gate existed: still the same config
+    old = json.loads(json.dumps(written))
+    for name in ("critics", "target_critics", "language_gate", "target_entropy"):
+        old["sac"].pop(name)
+    old["sac"]["twin_critics"] = True
+    (kept / "config.json").write_text(json.dumps(old))
+    assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    # a setting the named fields never listed (the discount) differs: run again, not reused
+    changed = json.loads(json.dumps(written))
+    changed["sac"]["gamma"] = 0.95
+    (kept / "config.json").write_text(json.dumps(changed))
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    other = {**written, "datasets": ["/elsewhere/data/default-1000-heir-held-k16"]}  # another dataset
+    (kept / "config.json").write_text(json.dumps(other))
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    (kept / "config.json").write_text('{"trainer": "offline"}')  # not a config lanro-train can read
+    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+
+
+def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_to():
+    """Every offline cell the repository keeps matches its study's command under today's defaults, so a
+    rerun of the documented command reuses it (and a changed default would show here first)."""
+    for config_file in sorted(paper_experiment.RESULTS.glob("**/offline/*/config.json")):
+        kept = json.loads(config_file.read_text())
+        study = ["--offline-steps", str(kept["steps"]), "--eval-episodes", str(kept["eval_episodes"])]
+        study += ["--bc-weight", str(kept["sac"]["bc_weight"])]
+        study += ["--bc-normalise"] if kept["sac"]["bc_normalise"] else []
+        relabelled = kept["relabel_ratio"] is not None
+        study += ["--relabel-ratio", str(kept["relabel_ratio"])] if relabelled else []
+        args = paper_experiment.parse_args(study)
+        cell = paper_experiment.offline_cell(args, Path(kept["datasets"][0]), kept["seed"], relabelled)
+        whole = paper_experiment.resolved_offline_config(cell, kept["mode"])
+        assert paper_experiment.same_settings(config_file.parent, {"offline_config": whole}), config_file

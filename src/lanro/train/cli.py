@@ -421,17 +421,7 @@ def new_config(
         refuse_twice(paths, "--dataset")
         datasets = read_verified(paths)
         check_trainable_together(datasets)
-        config: OfflineConfig | OnlineConfig = OfflineConfig(
-            datasets=tuple(str(path) for path in paths),
-            steps=args.steps,
-            eval_every=args.eval_every,
-            eval_episodes=args.eval_episodes,
-            seed=args.seed,
-            threads=args.threads or 1,
-            relabel_ratio=args.relabel_ratio,
-            mode=datasets[0].content["mode"],
-            sac=sac_config(args, offline=True),
-        )
+        config: OfflineConfig | OnlineConfig = offline_config(args, paths, datasets[0].content["mode"])
         out = args.out or f"runs/offline-{os.path.basename(config.datasets[0])}-{args.seed}"
         return config, out, paths, datasets
     paper = args.preset == "paper"
@@ -472,6 +462,22 @@ def new_config(
     for dataset in datasets:
         check_prefill(dataset, config)
     return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, datasets
+
+
+def offline_config(args: argparse.Namespace, paths: list[Path], mode: str) -> OfflineConfig:
+    """The config of a new offline run on the datasets at ``paths``, collected in ``mode``, with every
+    default applied (the datasets themselves are not read)."""
+    return OfflineConfig(
+        datasets=tuple(str(path) for path in paths),
+        steps=args.steps,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        seed=args.seed,
+        threads=args.threads or 1,
+        relabel_ratio=args.relabel_ratio,
+        mode=mode,
+        sac=sac_config(args, offline=True),
+    )
 
 
 def refuse_twice(paths: list[Path], option: str) -> None:
