@@ -182,20 +182,23 @@ def online_cell(args: argparse.Namespace, mode: str, method: str, seed: int) -> 
     ]
 
 
-def resolved_online_config(argv: list[str]) -> dict:
-    """The config ``lanro-train argv`` writes for an online run (every default applied), as a dict."""
+def train_options(argv: list[str]) -> argparse.Namespace:
+    """``lanro-train argv``'s options, parsed and checked as the command checks them."""
     parser = build_parser()
     options = parser.parse_args(argv)
     check_options(options, given_options(parser, argv))
-    return new_config(options)[0].as_dict()
+    return options
+
+
+def resolved_online_config(argv: list[str]) -> dict:
+    """The config ``lanro-train argv`` writes for an online run (every default applied), as a dict."""
+    return new_config(train_options(argv))[0].as_dict()
 
 
 def resolved_offline_config(argv: list[str], mode: str) -> dict:
     """The config ``lanro-train argv`` writes for an offline run on datasets of ``mode`` (every default
     applied; the datasets need not exist yet), as a dict without the datasets' paths."""
-    parser = build_parser()
-    options = parser.parse_args(argv)
-    check_options(options, given_options(parser, argv))
+    options = train_options(argv)
     config = offline_config(options, [Path(path) for path in options.dataset], mode).as_dict()
     config.pop("datasets")
     return config
