@@ -325,6 +325,16 @@ def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_
     ]
 
 
+def written_before_the_ensemble(config: dict) -> dict:
+    """``config`` as a run wrote it before the critic ensemble, the language gate and the target
+    entropy were settings (two critics as ``twin_critics``)."""
+    old = json.loads(json.dumps(config))
+    for name in ("critics", "target_critics", "language_gate", "target_entropy"):
+        old["sac"].pop(name)
+    old["sac"]["twin_critics"] = True
+    return old
+
+
 def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_command_to_the_same_config(
     tmp_path,
 ):
@@ -338,11 +348,7 @@ def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_comman
     (kept / "config.json").write_text(json.dumps(written))
     assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
     # written before the ensemble and the language gate existed: still the same config
-    old = json.loads(json.dumps(written))
-    for name in ("critics", "target_critics", "language_gate", "target_entropy"):
-        old["sac"].pop(name)
-    old["sac"]["twin_critics"] = True
-    (kept / "config.json").write_text(json.dumps(old))
+    (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
     assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
     # a default of lanro-train changed since (here the temperature's target): run again, not reused
     changed = json.loads(json.dumps(written))
@@ -367,11 +373,7 @@ def test_a_kept_offline_cell_is_reused_only_while_lanro_train_resolves_its_comma
     assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
     assert written["sac"]["bc_weight"] == 10.0 and written["relabel_ratio"] == 0.25
     # written before the ensemble and the language gate existed: still the same config
-    old = json.loads(json.dumps(written))
-    for name in ("critics", "target_critics", "language_gate", "target_entropy"):
-        old["sac"].pop(name)
-    old["sac"]["twin_critics"] = True
-    (kept / "config.json").write_text(json.dumps(old))
+    (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
     assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
     # a setting the named fields never listed (the discount) differs: run again, not reused
     changed = json.loads(json.dumps(written))
