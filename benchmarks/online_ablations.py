@@ -22,7 +22,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from paper_experiment import METHODS, MODES, final_evaluation, mean_interval, run_cell
+from grid_cells import METHODS, MODES, final_evaluation, run_cell
+from grid_tables import mean_interval
 from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 

@@ -14,6 +14,9 @@ from lanro.hipss.checkpoint import load_checkpoint
 from lanro.train.cli import build_parser, check_options, new_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import grid_cells
+import grid_offline
+import grid_tables
 import online_ablations
 import paper_experiment
 
@@ -28,12 +31,12 @@ def accepted(argv: list[str]):
 
 
 @pytest.mark.parametrize("preset", [[], ["--preset", "small"], ["--preset", "quarter"]])
-@pytest.mark.parametrize("method", list(paper_experiment.METHODS))
+@pytest.mark.parametrize("method", list(grid_cells.METHODS))
 def test_every_paper_experiment_cell_is_a_valid_command(preset, method):
     args = paper_experiment.parse_args(preset)
-    for mode in paper_experiment.MODES:
+    for mode in grid_cells.MODES:
         config = accepted(paper_experiment.online_cell(args, mode, method, seed=1))
-        assert config.hindsight == paper_experiment.METHODS[method] and config.seed == 1
+        assert config.hindsight == grid_cells.METHODS[method] and config.seed == 1
         if preset == ["--preset", "quarter"]:
             per_epoch = config.cycles * config.workers * config.episodes_per_worker * 50
             assert config.epochs * per_epoch == paper_experiment.QUARTER_BUDGETS[mode]
@@ -53,11 +56,11 @@ def test_every_ablation_variant_is_a_valid_command(variant, hindsight):
 @pytest.mark.parametrize("preset", [[], ["--preset", "small"], ["--preset", "quarter"]])
 def test_every_offline_cell_is_a_valid_command_and_records_its_mode(preset, noisy_default):
     args = paper_experiment.parse_args(preset)
-    config = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2, relabelled=True))
+    config = accepted(grid_offline.offline_cell(args, noisy_default, seed=2, relabelled=True))
     assert config.seed == 2 and config.steps == args.offline_steps and config.mode == "default"
     assert config.steps // config.eval_every == 3  # three evaluations, the last at the end
     assert config.relabel_ratio == (0.25 if preset == ["--preset", "quarter"] else None)
-    raw = accepted(paper_experiment.offline_cell(args, noisy_default, seed=2, relabelled=False))
+    raw = accepted(grid_offline.offline_cell(args, noisy_default, seed=2, relabelled=False))
     assert raw.relabel_ratio is None  # a raw dataset has no relabelled transitions to draw
 
 
@@ -100,7 +103,7 @@ def test_offline_gains_pair_the_seeds_and_give_a_t_interval(tmp_path):
         kept_offline_run(tmp_path, f"default-250-raw-{seed}", [0.0, raw])
         kept_offline_run(tmp_path, f"default-250-heir-{seed}", [0.1, heir])
     kept_offline_run(tmp_path, "colorshape-1000-raw-0", [0.2])
-    table = paper_experiment.offline_gains(tmp_path).splitlines()
+    table = grid_tables.offline_gains(tmp_path).splitlines()
     assert table[0].startswith("| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw")
     default, colorshape = table[2], table[3]
     # raw 0.5 +- 4.303 * 0.1 / sqrt(3); HEIR constant 0.7; the paired gain 0.2 with the raw spread
@@ -118,7 +121,7 @@ def test_a_variant_of_the_offline_study_is_compared_cell_by_cell_with_another(tm
         kept_offline_run(held, f"default-1000-raw-{seed}", [0.4])  # the same raw cells: no difference
         kept_offline_run(signal, f"default-1000-raw-{seed}", [0.4])
     kept_offline_run(held, "default-1000-hipss-0", [0.5])  # no counterpart in the baseline: left out
-    table = paper_experiment.offline_against(held, signal).splitlines()
+    table = grid_tables.offline_against(held, signal).splitlines()
     assert table[2:] == [
         "| default | 1,000 | HEIR | 3 | 0.60 (0.35 to 0.85) | 0.30 (0.30 to 0.30) | 0.30 (0.05 to 0.55) |",
         "| default | 1,000 | raw | 3 | 0.40 (0.40 to 0.40) | 0.40 (0.40 to 0.40) | 0.00 (0.00 to 0.00) |",
@@ -129,25 +132,25 @@ def test_a_cell_kept_in_the_repository_is_reused_only_when_finished_with_the_sam
     kept_offline_run(tmp_path, "default-250-raw-0", [0.1, 0.2, 0.3])
     (tmp_path / "default-250-raw-0" / "config.json").write_text('{"mode": "default", "seed": 0}')
     kept = tmp_path / "default-250-raw-0"
-    assert paper_experiment.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 0})
-    assert not paper_experiment.kept_finished(kept, 4000, "updates", {"mode": "default", "seed": 0})
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 1})
-    assert not paper_experiment.kept_finished(tmp_path / "missing", 1, "updates", {})
+    assert grid_cells.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 0})
+    assert not grid_cells.kept_finished(kept, 4000, "updates", {"mode": "default", "seed": 0})
+    assert not grid_cells.kept_finished(kept, 3000, "updates", {"mode": "default", "seed": 1})
+    assert not grid_cells.kept_finished(tmp_path / "missing", 1, "updates", {})
     (kept / "config.json").write_text('{"seed": 0, "datasets": ["/scratch/default-250-heir"]}')
-    assert paper_experiment.kept_finished(kept, 3000, "updates", {"seed": 0, "dataset": "default-250-heir"})
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"dataset": "default-250-heir-k16"})
+    assert grid_cells.kept_finished(kept, 3000, "updates", {"seed": 0, "dataset": "default-250-heir"})
+    assert not grid_cells.kept_finished(kept, 3000, "updates", {"dataset": "default-250-heir-k16"})
     (kept / "config.json").write_text('{"seed": 0, "sac": {"bc_normalise": false}}')
-    assert paper_experiment.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": False})
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": True})
+    assert grid_cells.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": False})
+    assert not grid_cells.kept_finished(kept, 3000, "updates", {"sac.bc_normalise": True})
 
 
 def test_offline_cells_pass_bc_normalise_on():
     args = paper_experiment.parse_args(["--preset", "quarter", "--bc-normalise"])
-    assert "--bc-normalise" in paper_experiment.offline_cell(args, Path("d"), 0, relabelled=False)
+    assert "--bc-normalise" in grid_offline.offline_cell(args, Path("d"), 0, relabelled=False)
     plain = paper_experiment.parse_args(["--preset", "quarter"])
-    assert "--bc-normalise" not in paper_experiment.offline_cell(plain, Path("d"), 0, relabelled=True)
+    assert "--bc-normalise" not in grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True)
     td3_bc = paper_experiment.parse_args(["--bc-normalise", "--bc-weight", "0.4"])
-    assert paper_experiment.offline_cell(td3_bc, Path("d"), 0, relabelled=False)[-3:] == [
+    assert grid_offline.offline_cell(td3_bc, Path("d"), 0, relabelled=False)[-3:] == [
         "--bc-normalise",
         "--bc-weight",
         "0.4",
@@ -156,18 +159,18 @@ def test_offline_cells_pass_bc_normalise_on():
 
 def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
     args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16", "--relabel-reward", "signal"])
-    assert paper_experiment.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
-    assert paper_experiment.offline_dataset_name(args, "shape", 250, "raw") == "shape-250-raw"
+    assert grid_offline.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
+    assert grid_offline.offline_dataset_name(args, "shape", 250, "raw") == "shape-250-raw"
     default = paper_experiment.parse_args([])
-    assert paper_experiment.offline_dataset_name(default, "shape", 250, "hipss") == "shape-250-hipss"
+    assert grid_offline.offline_dataset_name(default, "shape", 250, "hipss") == "shape-250-hipss"
     held = paper_experiment.parse_args(["--relabel-reward", "held", "--k", "16"])
-    name = paper_experiment.offline_dataset_name
+    name = grid_offline.offline_dataset_name
     assert name(held, "default", 1000, "heir") == "default-1000-heir-k16-held"
     assert name(held, "default", 1000, "raw") == "default-1000-raw"
 
 
 def test_datasets_of_another_wrong_object_share_are_named_apart():
-    name = paper_experiment.offline_dataset_name
+    name = grid_offline.offline_dataset_name
     mostly_wrong = paper_experiment.parse_args(["--preset", "quarter", "--wrong-object-prob", "0.9"])
     assert name(mostly_wrong, "default", 1000, "raw") == "default-1000-raw-w0.9"
     assert name(mostly_wrong, "default", 1000, "hipss") == "default-1000-hipss-w0.9-held"
@@ -178,7 +181,7 @@ def test_datasets_of_another_wrong_object_share_are_named_apart():
 
 
 def test_a_hipss_dataset_relabelled_with_another_shares_model_is_named_by_it():
-    name = paper_experiment.offline_dataset_name
+    name = grid_offline.offline_dataset_name
     args = ["--preset", "quarter", "--wrong-object-prob", "0.9", "--hipss-model-share", "0.5"]
     borrowing = paper_experiment.parse_args(args)
     assert name(borrowing, "shape", 1000, "hipss") == "shape-1000-hipss-w0.9-held-model0.5"
@@ -207,11 +210,11 @@ def test_the_grid_relabels_a_few_successes_dataset_with_the_model_of_another_sha
     )
     episodes = LanroDataset(noisy_default).num_episodes
     (tmp_path / "data").mkdir()
-    studied = tmp_path / "data" / paper_experiment.offline_dataset_name(args, "default", episodes, "raw")
+    studied = tmp_path / "data" / grid_offline.offline_dataset_name(args, "default", episodes, "raw")
     shutil.copytree(noisy_default, studied)  # the dataset of the study, as if collected at 0.9
     lender = tmp_path / "models" / f"hipss-default-{episodes}-raw"  # the model of the 0.5 dataset
     shutil.copytree(default_hipss_model, lender)
-    found = paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+    found = grid_offline.offline_datasets(args, "default", episodes, {"hipss"})
     assert found["raw"] == studied
     assert found["hipss"].name == f"default-{episodes}-hipss-w0.9-held-model0.5"
     relabelled = LanroDataset(found["hipss"])
@@ -222,7 +225,7 @@ def test_the_grid_relabels_a_few_successes_dataset_with_the_model_of_another_sha
         [studied.name, found["hipss"].name]
     )
     written = {f: f.stat().st_mtime_ns for f in found["hipss"].rglob("*")}
-    again = paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+    again = grid_offline.offline_datasets(args, "default", episodes, {"hipss"})
     assert again["hipss"] == found["hipss"]
     assert {f: f.stat().st_mtime_ns for f in found["hipss"].rglob("*")} == written  # kept, not rewritten
 
@@ -233,14 +236,12 @@ def test_a_kept_offline_cell_is_reused_only_by_a_study_of_its_own_length():
     study = ["--preset", "quarter", "--wrong-object-prob", "0.9"]
     same = paper_experiment.parse_args(study)
     longer = paper_experiment.parse_args([*study, "--offline-steps", "15000"])
-    assert paper_experiment.same_settings(
-        kept_cell, paper_experiment.offline_settings(same, "default", 1000, "raw", 0)
+    assert grid_cells.same_settings(kept_cell, grid_offline.offline_settings(same, "default", 1000, "raw", 0))
+    assert not grid_cells.same_settings(
+        kept_cell, grid_offline.offline_settings(longer, "default", 1000, "raw", 0)
     )
-    assert not paper_experiment.same_settings(
-        kept_cell, paper_experiment.offline_settings(longer, "default", 1000, "raw", 0)
-    )
-    assert not paper_experiment.same_settings(
-        kept_cell, paper_experiment.offline_settings(same, "default", 1000, "raw", 1)
+    assert not grid_cells.same_settings(
+        kept_cell, grid_offline.offline_settings(same, "default", 1000, "raw", 1)
     )
 
 
@@ -249,10 +250,10 @@ def test_a_scratch_cell_of_another_variant_is_started_over_not_passed_off_as_it(
     cell = ["--offline", "--dataset", str(noisy_default), "--steps", "4", "--eval-every", "4"]
     cell += ["--eval-episodes", "1", "--seed", "0"]
     plain = {"seed": 0, "sac.bc_normalise": False}
-    assert paper_experiment.run_cell(out, cell, 4, "updates", plain) == "ran"
-    assert paper_experiment.run_cell(out, cell, 4, "updates", plain) == "done before"
+    assert grid_cells.run_cell(out, cell, 4, "updates", plain) == "ran"
+    assert grid_cells.run_cell(out, cell, 4, "updates", plain) == "done before"
     normalised = {"seed": 0, "sac.bc_normalise": True}
-    assert paper_experiment.run_cell(out, [*cell, "--bc-normalise"], 4, "updates", normalised) == "ran"
+    assert grid_cells.run_cell(out, [*cell, "--bc-normalise"], 4, "updates", normalised) == "ran"
     assert json.loads((out / "config.json").read_text())["sac"]["bc_normalise"] is True
 
 
@@ -268,22 +269,22 @@ def test_each_offline_cell_of_the_grid_is_resumed_under_its_own_settings(noisy_d
     )
     shutil.copytree(
         noisy_default,
-        args.out / "data" / paper_experiment.offline_dataset_name(args, "default", episodes, "raw"),
+        args.out / "data" / grid_offline.offline_dataset_name(args, "default", episodes, "raw"),
     )
-    paper_experiment.offline_grid(args)
+    grid_offline.offline_grid(args)
     first = capsys.readouterr().out
     assert first.count(": ran (") == 2, first
     shutil.rmtree(args.results / "offline" / f"default-{episodes}-raw-0")  # as if its copy was lost
-    paper_experiment.offline_grid(args)
+    grid_offline.offline_grid(args)
     again = capsys.readouterr().out
     assert "raw    seed 0: done before" in again and again.count("kept in") == 1, again
 
 
 def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does_not():
     rates = [0.0, 0.02, 0.1]
-    assert paper_experiment.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
-    assert paper_experiment.mean_interval([-r for r in rates]).startswith("-0.04 (-0.17 to 0.09)")
-    assert paper_experiment.mean_interval([0.5]) == "0.50" and paper_experiment.mean_interval([]) == "-"
+    assert grid_tables.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
+    assert grid_tables.mean_interval([-r for r in rates]).startswith("-0.04 (-0.17 to 0.09)")
+    assert grid_tables.mean_interval([0.5]) == "0.50" and grid_tables.mean_interval([]) == "-"
 
 
 def test_a_lender_dataset_without_its_model_is_named_with_the_fix(noisy_default, tmp_path):
@@ -296,7 +297,7 @@ def test_a_lender_dataset_without_its_model_is_named_with_the_fix(noisy_default,
     for name in names:  # the studied dataset, the lender's and the lender's relabelled one, by their names
         shutil.copytree(noisy_default, tmp_path / "data" / name)
     with pytest.raises(SystemExit, match=f"hipss-default-{episodes}-raw: remove the dataset"):
-        paper_experiment.offline_datasets(args, "default", episodes, {"hipss"})
+        grid_offline.offline_datasets(args, "default", episodes, {"hipss"})
     assert sorted(p.name for p in (tmp_path / "data").iterdir()) == sorted(names)  # nothing written
 
 
@@ -339,52 +340,52 @@ def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_comman
     tmp_path,
 ):
     args = paper_experiment.parse_args(["--preset", "quarter", "--skip-offline"])
-    resolved = paper_experiment.resolved_online_config(paper_experiment.online_cell(args, "shape", "heir", 1))
+    resolved = grid_cells.resolved_online_config(paper_experiment.online_cell(args, "shape", "heir", 1))
     kept = tmp_path / "shape-heir-1"
     kept.mkdir()
     (kept / "metrics.jsonl").write_text('{"epoch": 15, "eval_success": 0.2}\n')
     settings = {"seed": 1, "online_config": resolved}
     written = json.loads(json.dumps(resolved))  # as config.json holds it
     (kept / "config.json").write_text(json.dumps(written))
-    assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    assert grid_cells.kept_finished(kept, 15, "epoch", settings)
     # written before the ensemble and the language gate existed: still the same config
     (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
-    assert paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    assert grid_cells.kept_finished(kept, 15, "epoch", settings)
     # a default of lanro-train changed since (here the temperature's target): run again, not reused
     changed = json.loads(json.dumps(written))
     changed["sac"]["target_entropy"] = 0.0
     (kept / "config.json").write_text(json.dumps(changed))
-    assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    assert not grid_cells.kept_finished(kept, 15, "epoch", settings)
     (kept / "config.json").write_text('{"trainer": "online"}')  # not a config lanro-train can read
-    assert not paper_experiment.kept_finished(kept, 15, "epoch", settings)
+    assert not grid_cells.kept_finished(kept, 15, "epoch", settings)
 
 
 def test_a_kept_offline_cell_is_reused_only_while_lanro_train_resolves_its_command_to_the_same_config(
     tmp_path,
 ):
     args = paper_experiment.parse_args(["--preset", "quarter", "--skip-online", "--bc-weight", "10"])
-    settings = paper_experiment.offline_settings(args, "default", 1000, "heir", 2)
+    settings = grid_offline.offline_settings(args, "default", 1000, "heir", 2)
     assert settings["dataset"] == "default-1000-heir-held"  # the preset relabels with the held rule
     kept = tmp_path / "default-1000-heir-held-2"
     kept.mkdir()
     (kept / "metrics.jsonl").write_text('{"updates": 3000, "eval_success": 0.3}\n')
     written = {**settings["offline_config"], "datasets": ["/elsewhere/data/default-1000-heir-held"]}
     (kept / "config.json").write_text(json.dumps(written))
-    assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert grid_cells.kept_finished(kept, 3000, "updates", settings)
     assert written["sac"]["bc_weight"] == 10.0 and written["relabel_ratio"] == 0.25
     # written before the ensemble and the language gate existed: still the same config
     (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
-    assert paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert grid_cells.kept_finished(kept, 3000, "updates", settings)
     # a setting the named fields never listed (the discount) differs: run again, not reused
     changed = json.loads(json.dumps(written))
     changed["sac"]["gamma"] = 0.95
     (kept / "config.json").write_text(json.dumps(changed))
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
     other = {**written, "datasets": ["/elsewhere/data/default-1000-heir-held-k16"]}  # another dataset
     (kept / "config.json").write_text(json.dumps(other))
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
     (kept / "config.json").write_text('{"trainer": "offline"}')  # not a config lanro-train can read
-    assert not paper_experiment.kept_finished(kept, 3000, "updates", settings)
+    assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
 
 
 def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_to():
@@ -398,6 +399,6 @@ def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_t
         relabelled = kept["relabel_ratio"] is not None
         study += ["--relabel-ratio", str(kept["relabel_ratio"])] if relabelled else []
         args = paper_experiment.parse_args(study)
-        cell = paper_experiment.offline_cell(args, Path(kept["datasets"][0]), kept["seed"], relabelled)
-        whole = paper_experiment.resolved_offline_config(cell, kept["mode"])
-        assert paper_experiment.same_settings(config_file.parent, {"offline_config": whole}), config_file
+        cell = grid_offline.offline_cell(args, Path(kept["datasets"][0]), kept["seed"], relabelled)
+        whole = grid_cells.resolved_offline_config(cell, kept["mode"])
+        assert grid_cells.same_settings(config_file.parent, {"offline_config": whole}), config_file

@@ -1,0 +1,126 @@
+"""The tables and figures of the paper's grid (``paper_experiment.py``), from its kept files alone: the
+online cells' final policies, and what relabelling gives offline, paired by seed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from grid_cells import MODES, last_metrics
+from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
+from results_files import kept
+
+
+def final_table(folder: Path) -> str:
+    """Markdown: the final policies' success per mode and method, the mean over seeds with its 95 %
+    interval (Student's t), and each seed's own (Wilson, over its evaluation episodes)."""
+    cells: dict[tuple[str, str], list[tuple[int, dict]]] = {}
+    for summary_path in sorted(folder.glob("*/eval-final-*.json")):
+        config = json.loads((summary_path.parent / "config.json").read_text())
+        method = METHOD_NAMES.get(config["hindsight"], config["hindsight"])
+        summary = json.loads(summary_path.read_text())
+        cells.setdefault((config["mode"], method), []).append((config["seed"], summary))
+    lines = [
+        "| mode | method | seeds | final policy: mean (95 % interval over seeds) | per seed (Wilson 95 %) |",
+        "|---|---|---|---|---|",
+    ]
+    for (mode, method), runs in sorted(cells.items(), key=lambda item: (MODES.index(item[0][0]), item[0][1])):
+        rates = np.array([summary["success_rate"] for _, summary in runs])
+        mean = float(rates.mean())
+        interval = ""
+        if len(rates) > 1:
+            half = float(t_half_width_95(rates))
+            interval = f" ({max(0.0, mean - half):.2f}-{min(1.0, mean + half):.2f})"
+        seeds = ", ".join(
+            f"s{seed} {summary['success_rate']:.2f} ({summary['success_ci95'][0]:.2f}-"
+            f"{summary['success_ci95'][1]:.2f}, {summary['episodes']} eps)"
+            for seed, summary in sorted(runs, key=lambda run: run[0])
+        )
+        lines.append(f"| {mode} | {method} | {len(runs)} | {mean:.2f}{interval} | {seeds} |")
+    return "\n".join(lines)
+
+
+def mean_interval(values: list[float], rate: bool = False) -> str:
+    """'mean (low to high)': the mean and its 95 % Student-t interval, kept within 0 and 1 for a
+    success ``rate`` (a difference of rates is not); the value alone for one, '-' for none."""
+    if not values:
+        return "-"
+    mean = sum(values) / len(values)
+    if len(values) == 1:
+        return f"{mean:.2f}"
+    half = float(t_half_width_95(np.array(values)))
+    low, high = mean - half, mean + half
+    if rate:
+        low, high = max(0.0, low), min(1.0, high)
+    return f"{mean:.2f} ({low:.2f} to {high:.2f})"
+
+
+def offline_finals(folder: Path) -> dict[tuple[str, int, str], dict[int, float]]:
+    """(mode, episodes, dataset) -> seed -> final success of the offline cells kept in ``folder``."""
+    finals: dict[tuple[str, int, str], dict[int, float]] = {}
+    for run in kept(folder):
+        mode, episodes, name, seed = run.name.rsplit("-", 3)
+        finals.setdefault((mode, int(episodes), name), {})[int(seed)] = last_metrics(run)["eval_success"]
+    return finals
+
+
+def offline_gains(folder: Path) -> str:
+    """Markdown table of what relabelling gives offline: per mode and dataset size, each dataset's final
+    success (mean over seeds, 95 % t interval) and the gain of HEIR and HIPSS over the raw dataset,
+    paired by seed (the same seed trains on each dataset), with its interval."""
+    finals: dict[tuple[str, int], dict[str, dict[int, float]]] = {}
+    for (mode, episodes, name), by_seed in offline_finals(folder).items():
+        finals.setdefault((mode, episodes), {})[name] = by_seed
+
+    lines = [
+        "| mode | episodes | seeds | raw | HEIR | HIPSS | HEIR - raw | HIPSS - raw |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    for (mode, episodes), by_name in sorted(finals.items(), key=lambda item: (order[item[0][0]], item[0][1])):
+        raw = by_name.get("raw", {})
+        cells = [
+            mean_interval(list(by_name.get(name, {}).values()), rate=True)
+            for name in ("raw", "heir", "hipss")
+        ]
+        for name in ("heir", "hipss"):
+            other = by_name.get(name, {})
+            cells.append(mean_interval([other[seed] - raw[seed] for seed in sorted(raw) if seed in other]))
+        lines.append(f"| {mode} | {episodes:,} | {len(raw)} | {' | '.join(cells)} |")
+    return "\n".join(lines)
+
+
+def offline_against(folder: Path, baseline: Path) -> str:
+    """Markdown table of how the cells of ``folder`` differ from the same cells (mode, size, dataset,
+    seed) of ``baseline``, another variant of the study: the difference paired by seed, with its 95 % t
+    interval (0 for cells the two variants share, such as the raw ones of two reward rules)."""
+    ours, theirs = offline_finals(folder), offline_finals(baseline)
+    lines = [
+        "| mode | episodes | dataset | seeds | here | baseline | here - baseline |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    for key in sorted(ours.keys() & theirs.keys(), key=lambda k: (order[k[0]], k[1], k[2])):
+        mode, episodes, name = key
+        seeds = sorted(ours[key].keys() & theirs[key].keys())
+        here, there = [ours[key][s] for s in seeds], [theirs[key][s] for s in seeds]
+        gain = mean_interval([a - b for a, b in zip(here, there, strict=True)])
+        label = name if name == "raw" else name.upper()
+        lines.append(
+            f"| {mode} | {episodes:,} | {label} | {len(seeds)} | {mean_interval(here, rate=True)} | "
+            f"{mean_interval(there, rate=True)} | {gain} |"
+        )
+    return "\n".join(lines)
+
+
+def report(runs: list[Path], figure: Path, title: str) -> None:
+    """Markdown table and figure of a set of runs."""
+    groups = group([load_curve(run) for run in runs])
+    print(f"\n## {title}\n")
+    print(markdown_table(groups))
+    try:
+        print(f"\nfigure: {plot(groups, figure)}")
+    except ValueError as error:
+        print(f"\n(no figure: {error})")
