@@ -21,6 +21,8 @@ class Batch:
     # (B,) float32 gamma^m of an m-step return (``reward`` then sums m discounted rewards and
     # ``next_state`` is m steps on); None: one-step transitions, bootstrapped with gamma
     discount: torch.Tensor | None = None
+    # (B,) float32, 1.0 where behaviour cloning imitates the action (None: every transition)
+    cloned: torch.Tensor | None = None
 
     @classmethod
     def from_numpy(
@@ -32,6 +34,7 @@ class Batch:
         next_state: np.ndarray,
         terminated: np.ndarray,
         discount: np.ndarray | None = None,
+        cloned: np.ndarray | None = None,
     ) -> Batch:
         """Wrap numpy arrays (no copy where dtypes already match)."""
         return cls(
@@ -44,6 +47,9 @@ class Batch:
             discount=None
             if discount is None
             else torch.from_numpy(np.ascontiguousarray(discount, dtype=np.float32)),
+            cloned=None
+            if cloned is None
+            else torch.from_numpy(np.ascontiguousarray(cloned, dtype=np.float32)),
         )
 
     def to(self, device: torch.device) -> Batch:
@@ -61,6 +67,7 @@ class Batch:
                     self.next_state,
                     self.terminated,
                     self.discount,
+                    self.cloned,
                 )
             )
         )

@@ -113,6 +113,18 @@ class Sizes:
     instruction: int = INSTRUCTION_LENGTH
 
 
+def cloning_loss(
+    policy_action: torch.Tensor, action: torch.Tensor, cloned: torch.Tensor | None
+) -> torch.Tensor:
+    """Behaviour cloning: the mean squared error between the policy's and the data's actions, over every
+    transition, or (``cloned``, 1.0 or 0.0 per transition) over the cloned ones only (0 when a batch
+    holds none)."""
+    if cloned is None:
+        return F.mse_loss(policy_action, action)
+    per_transition = (policy_action - action).pow(2).mean(dim=1)
+    return (per_transition * cloned).sum() / cloned.sum().clamp_min(1.0)
+
+
 class LcsacAgent:
     """Actor, critic(s), target critic(s), temperature and observation normaliser."""
 
@@ -228,7 +240,7 @@ class LcsacAgent:
             actor_loss = actor_loss / q_pi.detach().abs().mean().clamp_min(1e-6)
         bc_loss = torch.zeros((), device=self.device)
         if config.bc_weight > 0:
-            bc_loss = F.mse_loss(torch.tanh(mean), batch.action)
+            bc_loss = cloning_loss(torch.tanh(mean), batch.action, batch.cloned)
             actor_loss = actor_loss + config.bc_weight * bc_loss
         alpha_loss = torch.zeros((), device=self.device)
         optimisers = [self.critic_optimiser, self.actor_optimiser]

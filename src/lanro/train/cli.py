@@ -43,7 +43,7 @@ from lanro.relabel.core import DEFAULT_K, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
-from lanro.train.offline import OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
+from lanro.train.offline import BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 
 PROG = "lanro-train"
@@ -147,6 +147,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="divide the SAC part of the actor loss by the batch's mean |Q|, as TD3+BC (whose weighting "
         "is --bc-weight 0.4 here)",
+    )
+    sac.add_argument(
+        "--bc-on",
+        choices=BC_ON,
+        help="offline: the transitions behaviour cloning imitates: all (default), or achieving: only those "
+        "of episodes that achieve their instruction (the successful episodes and every relabelled "
+        "transition), so a dataset's failures teach the critic but are not imitated",
     )
     online = parser.add_argument_group("online")
     online.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
@@ -337,7 +344,7 @@ def run_online(
         bar.close()
 
 
-OFFLINE_ONLY = ("dataset", "steps", "eval_every")
+OFFLINE_ONLY = ("dataset", "steps", "eval_every", "bc_on")
 ONLINE_ONLY = (
     "mode",
     "num_objects",
@@ -476,6 +483,7 @@ def offline_config(args: argparse.Namespace, paths: list[Path], mode: str) -> Of
         threads=args.threads or 1,
         relabel_ratio=args.relabel_ratio,
         mode=mode,
+        bc_on=args.bc_on or "all",
         sac=sac_config(args, offline=True),
     )
 

@@ -36,6 +36,8 @@ class DatasetSource:
         self.method = np.concatenate([p["method"] for p in parts])
         self.relabelled = np.flatnonzero(self.method != 0)
         self.original = np.flatnonzero(self.method == 0)
+        # per transition: 1.0 where it belongs to an episode that achieves its own instruction
+        self.achieving = np.concatenate([achieving_transitions(p) for p in parts]).astype(np.float32)
 
     def __len__(self) -> int:
         return len(self.reward)
@@ -45,8 +47,16 @@ class DatasetSource:
         """The environment of the episodes (the datasets' are compatible, the first one's settings)."""
         return self.datasets[0].environment
 
-    def sample(self, batch_size: int, rng: np.random.Generator, relabel_ratio: float | None = None) -> Batch:
-        """Uniform transitions; with ``relabel_ratio`` exactly that share comes from relabelled ones."""
+    def sample(
+        self,
+        batch_size: int,
+        rng: np.random.Generator,
+        relabel_ratio: float | None = None,
+        clone_achieving: bool = False,
+    ) -> Batch:
+        """Uniform transitions; with ``relabel_ratio`` exactly that share comes from relabelled ones. With
+        ``clone_achieving`` the batch marks the transitions of episodes that achieve their instruction
+        as the ones behaviour cloning imitates (``Batch.cloned``)."""
         if relabel_ratio is None or not len(self.relabelled):
             index = rng.integers(0, len(self), size=batch_size)
         else:
@@ -64,4 +74,15 @@ class DatasetSource:
             self.reward[index],
             self.next_state[index],
             self.terminated[index],
+            cloned=self.achieving[index] if clone_achieving else None,
         )
+
+
+def achieving_transitions(part: dict[str, np.ndarray]) -> np.ndarray:
+    """bool per transition of one dataset (:meth:`LanroDataset.transitions`): whether its episode
+    achieves the episode's instruction at some step. A relabelled transition always does: its
+    instruction is what its source episode achieved (docs/relabelling.md)."""
+    episode, success = part["episode"], part["success"].astype(bool)
+    achieved = np.zeros(int(episode.max()) + 1 if len(episode) else 0, dtype=bool)
+    np.logical_or.at(achieved, episode, success)
+    return achieved[episode] | (part["method"] != 0)

@@ -22,6 +22,7 @@ from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
 
 OFFLINE_BC_WEIGHT = 2.5  # behaviour cloning's weight offline, where the data is narrow (docs/training.md)
+BC_ON = ("all", "achieving")  # the transitions behaviour cloning imitates (OfflineConfig.bc_on)
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,14 @@ class OfflineConfig:
     threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
     relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
     mode: str | None = None  # the datasets' mode, recorded for labels (lanro-eval --compare)
+    # which transitions behaviour cloning imitates: "all", or "achieving" (those of episodes that achieve
+    # their instruction: the successful episodes and every relabelled transition)
+    bc_on: str = "all"
     sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=OFFLINE_BC_WEIGHT))
+
+    def __post_init__(self) -> None:
+        if self.bc_on not in BC_ON:
+            raise ValueError(f"bc_on={self.bc_on!r} is not one of {', '.join(BC_ON)}")
 
     def as_dict(self) -> dict:
         """JSON-ready, for the run's config.json."""
@@ -90,7 +98,10 @@ def train_offline(
     clock = time.perf_counter()
     with torch_threads(config.threads):
         for update in range(started_at + 1, config.steps + 1):
-            losses = agent.update(source.sample(config.sac.batch_size, rng, config.relabel_ratio))
+            batch = source.sample(
+                config.sac.batch_size, rng, config.relabel_ratio, clone_achieving=config.bc_on == "achieving"
+            )
+            losses = agent.update(batch)
             row = None
             if update % config.eval_every == 0 or update == config.steps:
                 round_index = update // config.eval_every
