@@ -18,6 +18,7 @@ from results_files import keep
 
 OFFLINE_DATASETS = {"raw": "lcsac", "heir": "heir", "hipss": "hipss"}  # offline, the method is the dataset
 DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
+DEFAULT_STRATEGY = "future"  # lanro-relabel's choice of the steps it relabels
 WRONG_OBJECT_PROB = 0.5  # the noisy expert aims at a wrong object in half of its collected episodes
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 
@@ -50,18 +51,20 @@ def dataset(path: Path, command: list[str]) -> Path | None:
 def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, name: str) -> str:
     """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
     with ``-w0.9`` when the noisy expert aims at a wrong object in another share of its episodes than
-    half, and after a relabelled one's name ``-k16`` when ``--k`` is not lanro-relabel's default,
+    half, and after a relabelled one's name ``-final`` (``-episode``) when ``--strategy`` is not
+    lanro-relabel's default, ``-k16`` when ``--k`` is not,
     ``-held`` under the held reward rule, and after a HIPSS one's ``-model0.5`` when its model was
     trained on the dataset of another share (``--hipss-model-share``). Datasets (and the cells trained
     on them) are told apart by these names alone."""
     share = f"-w{args.wrong_object_prob:g}" if args.wrong_object_prob != WRONG_OBJECT_PROB else ""
     if name == "raw":
         return f"{mode}-{episodes}-raw{share}"
+    strategy = f"-{args.strategy}" if args.strategy != DEFAULT_STRATEGY else ""
     k = f"-k{args.k}" if args.k != DEFAULT_K else ""
     rule = "-held" if args.relabel_reward == "held" else ""
     lender = borrowed_share(args)
     model = f"-model{lender:g}" if name == "hipss" and lender is not None else ""
-    return f"{mode}-{episodes}-{name}{share}{k}{rule}{model}"
+    return f"{mode}-{episodes}-{name}{share}{strategy}{k}{rule}{model}"
 
 
 def borrowed_share(args: argparse.Namespace) -> float | None:
@@ -135,7 +138,8 @@ def offline_datasets(
             str(args.workers),
         ],
     )
-    relabel = ["relabel", "--in", str(raw), "--k", str(args.k), "--relabel-reward", args.relabel_reward]
+    relabel = ["relabel", "--in", str(raw), "--strategy", args.strategy, "--k", str(args.k)]
+    relabel += ["--relabel-reward", args.relabel_reward]
     found: dict[str, Path | None] = {"raw": raw}
     if "heir" in needed:
         found["heir"] = dataset(
@@ -165,6 +169,7 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
     ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
     share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
     cloning = ["--bc-normalise"] if args.bc_normalise else []
+    cloning += ["--bc-on", args.bc_on] if args.bc_on != "all" else []
     if args.bc_weight is not None:
         cloning += ["--bc-weight", str(args.bc_weight)]
     return [

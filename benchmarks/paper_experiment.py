@@ -28,10 +28,10 @@ import time
 from pathlib import Path
 
 from grid_cells import METHODS, MODES, final_evaluation, kept_finished, resolved_online_config, run_cell
-from grid_offline import DEFAULT_K, WRONG_OBJECT_PROB, offline_grid
+from grid_offline import DEFAULT_K, DEFAULT_STRATEGY, WRONG_OBJECT_PROB, offline_grid
 from grid_tables import final_table, offline_against, offline_gains, report
 from lanro.commands import given_options
-from lanro.train.offline import OFFLINE_BC_WEIGHT
+from lanro.train.offline import BC_ON, OFFLINE_BC_WEIGHT
 from results_files import RESULTS, keep, kept
 
 STEPS_PER_EPISODE = 50
@@ -176,6 +176,20 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=int,
         default=DEFAULT_K,
         help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+    )
+    parser.add_argument(
+        "--strategy",
+        choices=["future", "final", "episode"],
+        default=DEFAULT_STRATEGY,
+        help="offline: which steps of a hindsight episode are relabelled (lanro-relabel --strategy; "
+        "another than future names the datasets, e.g. default-1000-heir-final-k50-held)",
+    )
+    parser.add_argument(
+        "--bc-on",
+        choices=list(BC_ON),
+        default="all",
+        help="offline: the transitions behaviour cloning imitates (lanro-train --bc-on; achieving: only "
+        "those of episodes that achieve their instruction)",
     )
     parser.add_argument(
         "--bc-weight",

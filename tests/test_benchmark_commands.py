@@ -157,6 +157,26 @@ def test_offline_cells_pass_bc_normalise_on():
     ]
 
 
+def test_datasets_relabelled_with_another_strategy_and_cells_cloning_achieving_ones_are_told_apart():
+    args = ["--preset", "quarter", "--wrong-object-prob", "0.9", "--strategy", "final", "--k", "50"]
+    approach = paper_experiment.parse_args([*args, "--bc-on", "achieving"])
+    name = grid_offline.offline_dataset_name
+    assert name(approach, "default", 1000, "heir") == "default-1000-heir-w0.9-final-k50-held"
+    assert name(approach, "default", 1000, "raw") == "default-1000-raw-w0.9"  # not relabelled: shared
+    cell = grid_offline.offline_cell(approach, Path("d"), 0, relabelled=True)
+    assert cell[cell.index("--bc-on") + 1] == "achieving"
+    resolved = grid_cells.resolved_offline_config(cell, "default")
+    assert resolved["bc_on"] == "achieving"
+    plain = paper_experiment.parse_args(args[:4])
+    assert "--bc-on" not in grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True)
+    assert (
+        grid_cells.resolved_offline_config(
+            grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True), "default"
+        )["bc_on"]
+        == "all"
+    )
+
+
 def test_relabelled_datasets_are_named_by_their_k_and_reward_rule():
     args = paper_experiment.parse_args(["--preset", "quarter", "--k", "16", "--relabel-reward", "signal"])
     assert grid_offline.offline_dataset_name(args, "shape", 250, "heir") == "shape-250-heir-k16"
