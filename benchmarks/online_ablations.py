@@ -83,6 +83,9 @@ VARIANTS: dict[str, list[str]] = {
     "quarter-k-8": [*QUARTER, "--k", "8"],
     "quarter-strategy-final": [*QUARTER, "--strategy", "final"],
     "quarter-strategy-episode": [*QUARTER, "--strategy", "episode"],
+    # every step of a hindsight episode up to its signal step relabelled (the approach to the object it
+    # touched): offline, cloning those transitions grounds the words (docs/results.md, the offline study)
+    "quarter-strategy-final-k-50": [*QUARTER, "--strategy", "final", "--k", "50"],
     # the grid's cells with the temperature steered towards a higher entropy (0 instead of -|A| = -3):
     # in every mode harder than Default the tuned temperature falls to about 0.003 within 80 k env steps
     "quarter-target-entropy-0": [*QUARTER, "--target-entropy", "0"],
