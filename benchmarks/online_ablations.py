@@ -86,6 +86,19 @@ VARIANTS: dict[str, list[str]] = {
     # every step of a hindsight episode up to its signal step relabelled (the approach to the object it
     # touched): offline, cloning those transitions grounds the words (docs/results.md, the offline study)
     "quarter-strategy-final-k-50": [*QUARTER, "--strategy", "final", "--k", "50"],
+    # and its relabelled approaches and the run's own successes imitated (self-imitation, --bc-on
+    # achieving): offline the same cloning is what turns relabelled data into a gain
+    "quarter-self-imitation": [
+        *QUARTER,
+        "--strategy",
+        "final",
+        "--k",
+        "50",
+        "--bc-on",
+        "achieving",
+        "--bc-weight",
+        "10",
+    ],
     # the grid's cells with the temperature steered towards a higher entropy (0 instead of -|A| = -3):
     # in every mode harder than Default the tuned temperature falls to about 0.003 within 80 k env steps
     "quarter-target-entropy-0": [*QUARTER, "--target-entropy", "0"],

@@ -416,6 +416,7 @@ def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_t
         study = ["--offline-steps", str(kept["steps"]), "--eval-episodes", str(kept["eval_episodes"])]
         study += ["--bc-weight", str(kept["sac"]["bc_weight"])]
         study += ["--bc-normalise"] if kept["sac"]["bc_normalise"] else []
+        study += ["--bc-on", kept["bc_on"]] if kept.get("bc_on", "all") != "all" else []
         relabelled = kept["relabel_ratio"] is not None
         study += ["--relabel-ratio", str(kept["relabel_ratio"])] if relabelled else []
         args = paper_experiment.parse_args(study)

@@ -68,3 +68,15 @@ def test_bc_on_achieving_is_recorded_resumed_and_changes_what_is_imitated(noisy_
     assert OfflineConfig.from_dict(old).bc_on == "all"
     assert train(["--online", "--bc-on", "achieving", "--out", str(tmp_path / "online")]) == 2
     assert "--bc-on" in capsys.readouterr().err
+
+
+def test_online_self_imitation_runs_end_to_end_and_is_recorded(tmp_path):
+    out = tmp_path / "online"
+    command = ["--online", "--hindsight", "heir", "--strategy", "final", "--k", "50", "--workers", "0"]
+    command += ["--epochs", "1", "--cycles", "2", "--episodes-per-worker", "2", "--updates-per-cycle", "2"]
+    command += ["--batch-size", "64", "--eval-episodes", "1", "--replay-size", "5000"]
+    assert train([*command, "--bc-on", "achieving", "--bc-weight", "10", "--out", str(out)]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["bc_on"] == "achieving" and config["sac"]["bc_weight"] == 10.0
+    row = json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])
+    assert row["bc_loss"] >= 0.0

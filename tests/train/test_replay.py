@@ -217,3 +217,27 @@ def test_the_fixed_share_draws_the_ratio_however_few_relabelled_transitions_exis
     batch = replay.sample(400, np.random.default_rng(0), fixed, rows)
     assert (batch.instruction.numpy() == HINDSIGHT).all(axis=1).sum() == 100  # 50 copies of each of 2
     assert HindsightSampling(config, ratio=0.25, share="capped").slots(400, len(rows)) == 2
+
+
+def test_self_imitation_marks_the_achieving_episodes_and_every_relabelled_copy():
+    replay = EpisodeReplay(100, 4, 3)
+    failed, succeeded = episode(0), episode(1)
+    succeeded.success[7:] = True  # achieves its own instruction from step 7
+    replay.add(failed)
+    replay.add(succeeded)
+    replay.add(episode(2, signal=4))  # touched another object: a hindsight source
+    sources = replay.hindsight_sources(use_expert=True, use_predictions=False)
+    config = RelabelConfig(Strategy.FINAL, k=50)  # the whole approach, steps 0-4
+    rows = replay.relabel_rows(sources, config, seed=0)
+    assert sorted(rows.steps.tolist()) == [0, 1, 2, 3, 4]
+    sampling = HindsightSampling(config, ratio=0.25, share="fixed")
+    batch = replay.sample(400, np.random.default_rng(3), sampling, rows, clone_achieving=True)
+    cloned = batch.cloned.numpy()
+    relabelled = (batch.instruction.numpy() == HINDSIGHT).all(axis=1)
+    source_episode = batch.state.numpy()[:, 0]
+    assert relabelled.sum() == 100 and (cloned[relabelled] == 1).all()
+    original = ~relabelled
+    # every step of the successful episode, also those before its success, and nothing of the others
+    np.testing.assert_array_equal(cloned[original], (source_episode[original] == 1).astype(np.float32))
+    assert {0.0, 1.0} == set(cloned[original].tolist())
+    assert replay.sample(64, np.random.default_rng(3), sampling, rows).cloned is None

@@ -113,6 +113,9 @@ class Sizes:
     instruction: int = INSTRUCTION_LENGTH
 
 
+BC_ON = ("all", "achieving")  # the transitions behaviour cloning imitates (see cloning_loss)
+
+
 def cloning_loss(
     policy_action: torch.Tensor, action: torch.Tensor, cloned: torch.Tensor | None
 ) -> torch.Tensor:

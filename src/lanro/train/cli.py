@@ -13,7 +13,7 @@ import torch
 
 from lanro import locking
 from lanro.agent.checkpoint import AgentCheckpointError
-from lanro.agent.lcsac import SacConfig
+from lanro.agent.lcsac import BC_ON, SacConfig
 from lanro.atomic import check_own_place, check_separate
 from lanro.commands import (
     LanroArgumentParser,
@@ -43,7 +43,7 @@ from lanro.relabel.core import DEFAULT_K, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
-from lanro.train.offline import BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
+from lanro.train.offline import OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 
 PROG = "lanro-train"
@@ -151,9 +151,10 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--bc-on",
         choices=BC_ON,
-        help="offline: the transitions behaviour cloning imitates: all (default), or achieving: only those "
-        "of episodes that achieve their instruction (the successful episodes and every relabelled "
-        "transition), so a dataset's failures teach the critic but are not imitated",
+        help="the transitions behaviour cloning imitates: all (default), or achieving: only those of "
+        "episodes that achieve their instruction (the successful episodes and every relabelled "
+        "transition), so failures teach the critic but are not imitated (online, with --bc-weight: "
+        "self-imitation)",
     )
     online = parser.add_argument_group("online")
     online.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
@@ -344,7 +345,7 @@ def run_online(
         bar.close()
 
 
-OFFLINE_ONLY = ("dataset", "steps", "eval_every", "bc_on")
+OFFLINE_ONLY = ("dataset", "steps", "eval_every")
 ONLINE_ONLY = (
     "mode",
     "num_objects",
@@ -380,6 +381,10 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         refuse_options(given, (*ONLINE_ONLY, "backend", "address"), "to --offline (options of --online)")
         return
     refuse_options(given, OFFLINE_ONLY, "to --online (options of --offline)")
+    if not args.bc_weight:
+        refuse_options(
+            given, ("bc_on",), "online without --bc-weight (online there is no cloning by default)"
+        )
     if args.hindsight == "none":
         refuse_options(
             given,
@@ -457,6 +462,7 @@ def new_config(
         relabel_reward=args.relabel_reward,
         relabel_ratio=args.relabel_ratio if args.relabel_ratio is not None else 0.25,
         hipss_gate=args.hipss_gate,
+        bc_on=args.bc_on or "all",
         prefill=tuple(str(path) for path in paths),
         record=str(dataset_output(args.record, root)) if args.record else None,
         seed=args.seed,

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.agent.lcsac import BC_ON, LcsacAgent, SacConfig, Sizes
 from lanro.agent.policy import AgentPolicy
 from lanro.datasets.provenance import Environment
 from lanro.datasets.reader import LanroDataset
@@ -22,7 +22,6 @@ from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
 
 OFFLINE_BC_WEIGHT = 2.5  # behaviour cloning's weight offline, where the data is narrow (docs/training.md)
-BC_ON = ("all", "achieving")  # the transitions behaviour cloning imitates (OfflineConfig.bc_on)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes
+from lanro.agent.lcsac import BC_ON, LcsacAgent, SacConfig, Sizes
 from lanro.datasets import schema as s
 from lanro.datasets.episode import NO_STEP
 from lanro.datasets.provenance import Environment, check_matches, dataset_metadata
@@ -75,6 +75,9 @@ class OnlineConfig:
     relabel_reward: str = "signal"  # or "held": also reward the steps where the relabelled goal holds
     n_step: int = 1  # m-step returns of up to this many steps (1: one-step SAC, the paper's)
     hipss_gate: float = 0.7
+    # which transitions the behaviour cloning of --bc-weight imitates: "all", or "achieving" (those of
+    # episodes that achieve their instruction and every relabelled one: self-imitation)
+    bc_on: str = "all"
     prefill: tuple[str, ...] = ()
     record: str | None = None
     seed: int = 0
@@ -100,6 +103,8 @@ class OnlineConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
         self.sampling()  # refuses an unknown share or reward rule
+        if self.bc_on not in BC_ON:
+            raise ValueError(f"--bc-on {self.bc_on!r}: choose one of {', '.join(BC_ON)}")
         if self.workers < 0:
             raise ValueError("--workers must be 0 (roll out in the learner) or more")
         check_backend(self.backend)
@@ -390,6 +395,7 @@ def train_online(
                             rows,
                             n_step=config.n_step,
                             gamma=config.sac.gamma,
+                            clone_achieving=config.bc_on == "achieving",
                         )
                     )
                 if on_cycle is not None:

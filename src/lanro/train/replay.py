@@ -164,6 +164,12 @@ class EpisodeReplay:
             self._index_key = key
         return self._index
 
+    def _achieving_episodes(self) -> np.ndarray:
+        """bool per live episode (insertion order): whether it achieves its instruction at some step."""
+        starts, lengths, _ = self._episode_index()
+        successes = np.concatenate([[0], np.cumsum(self.success, dtype=np.int64)])
+        return successes[starts + lengths] - successes[starts] > 0
+
     def _evict(self, start: int, stop: int) -> None:
         keep = [
             i
@@ -240,6 +246,7 @@ class EpisodeReplay:
         rows: RelabelRows | None = None,
         n_step: int = 1,
         gamma: float = 0.98,
+        clone_achieving: bool = False,
     ) -> Batch:
         """A batch of copies: uniform transitions, plus relabelled ones drawn from ``rows``
         (:meth:`relabel_rows`): ``hindsight.ratio`` of the batch at most, and no more than there are
@@ -247,7 +254,11 @@ class EpisodeReplay:
 
         ``n_step`` > 1 gives m-step returns (m = ``n_step``, fewer at the episode's end or a true
         termination): ``reward`` sums the m rewards discounted by ``gamma``, ``next_state`` is the state m
-        steps on and ``discount`` is gamma^m. Relabelled copies sum the relabelled rewards of their steps."""
+        steps on and ``discount`` is gamma^m. Relabelled copies sum the relabelled rewards of their steps.
+
+        ``clone_achieving`` marks the transitions behaviour cloning imitates (``Batch.cloned``): those of
+        episodes that achieve their instruction at some step, and every relabelled copy (its
+        instruction is what its episode achieved)."""
         if not self.starts:
             raise ValueError("the replay buffer is empty")
         relabelled = 0
@@ -257,6 +268,7 @@ class EpisodeReplay:
         picks = rng.integers(0, cumulative[-1], size=batch_size - relabelled)
         episode = np.searchsorted(cumulative, picks, side="right")
         index = starts[episode] + picks - (cumulative[episode] - lengths[episode])
+        cloned = self._achieving_episodes()[episode].astype(np.float32) if clone_achieving else None
         state = self.state[index]
         action = self.action[index]
         instruction = self.instruction[index]
@@ -291,6 +303,8 @@ class EpisodeReplay:
             last = np.concatenate([last, last_r])
             terminated = np.concatenate([terminated, terminated_r])
             discount = np.concatenate([discount, discount_r])
+            if cloned is not None:
+                cloned = np.concatenate([cloned, np.ones(relabelled, dtype=np.float32)])
         return Batch.from_numpy(
             state,
             instruction,
@@ -299,6 +313,7 @@ class EpisodeReplay:
             self.next_state[last],
             terminated.astype(np.float32),
             None if n_step == 1 else discount,
+            cloned,
         )
 
     def _returns(
