@@ -241,3 +241,15 @@ def test_self_imitation_marks_the_achieving_episodes_and_every_relabelled_copy()
     np.testing.assert_array_equal(cloned[original], (source_episode[original] == 1).astype(np.float32))
     assert {0.0, 1.0} == set(cloned[original].tolist())
     assert replay.sample(64, np.random.default_rng(3), sampling, rows).cloned is None
+
+
+def test_an_episode_added_after_a_sample_is_judged_on_its_own_success():
+    replay = EpisodeReplay(100, 4, 3)
+    replay.add(episode(0))
+    first = replay.sample(200, np.random.default_rng(0), clone_achieving=True)
+    assert (first.cloned.numpy() == 0).all()
+    later = episode(1)
+    later.success[3:] = True
+    replay.add(later)
+    batch = replay.sample(400, np.random.default_rng(1), clone_achieving=True)
+    np.testing.assert_array_equal(batch.cloned.numpy(), (batch.state.numpy()[:, 0] == 1).astype(np.float32))

@@ -110,6 +110,8 @@ class EpisodeReplay:
         self.transitions_added = 0
         self._index_key: tuple[int, int] | None = None
         self._index: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
+        self._achieving_key: tuple[int, int] | None = None
+        self._achieving = np.zeros(0, dtype=bool)
 
     def __len__(self) -> int:
         return int(sum(self.lengths))
@@ -165,10 +167,15 @@ class EpisodeReplay:
         return self._index
 
     def _achieving_episodes(self) -> np.ndarray:
-        """bool per live episode (insertion order): whether it achieves its instruction at some step."""
-        starts, lengths, _ = self._episode_index()
-        successes = np.concatenate([[0], np.cumsum(self.success, dtype=np.int64)])
-        return successes[starts + lengths] - successes[starts] > 0
+        """bool per live episode (insertion order): whether it achieves its instruction at some step;
+        rebuilt only after the buffer changed, as :meth:`_episode_index`."""
+        key = (self._next_id, len(self.starts))
+        if self._achieving_key != key:
+            starts, lengths, _ = self._episode_index()
+            successes = np.concatenate([[0], np.cumsum(self.success, dtype=np.int64)])
+            self._achieving = successes[starts + lengths] - successes[starts] > 0
+            self._achieving_key = key
+        return self._achieving
 
     def _evict(self, start: int, stop: int) -> None:
         keep = [
