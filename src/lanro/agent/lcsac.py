@@ -116,6 +116,12 @@ class Sizes:
 BC_ON = ("all", "achieving")  # the transitions behaviour cloning imitates (see cloning_loss)
 
 
+def check_bc_on(bc_on: str) -> None:
+    """Raise ValueError unless ``bc_on`` names which transitions behaviour cloning imitates."""
+    if bc_on not in BC_ON:
+        raise ValueError(f"--bc-on {bc_on!r}: choose one of {', '.join(BC_ON)}")
+
+
 def cloning_loss(
     policy_action: torch.Tensor, action: torch.Tensor, cloned: torch.Tensor | None
 ) -> torch.Tensor:

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import BC_ON, LcsacAgent, SacConfig, Sizes
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes, check_bc_on
 from lanro.agent.policy import AgentPolicy
 from lanro.datasets.provenance import Environment
 from lanro.datasets.reader import LanroDataset
@@ -42,8 +42,7 @@ class OfflineConfig:
     sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=OFFLINE_BC_WEIGHT))
 
     def __post_init__(self) -> None:
-        if self.bc_on not in BC_ON:
-            raise ValueError(f"bc_on={self.bc_on!r} is not one of {', '.join(BC_ON)}")
+        check_bc_on(self.bc_on)
 
     def as_dict(self) -> dict:
         """JSON-ready, for the run's config.json."""

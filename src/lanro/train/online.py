@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import BC_ON, LcsacAgent, SacConfig, Sizes
+from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes, check_bc_on
 from lanro.datasets import schema as s
 from lanro.datasets.episode import NO_STEP
 from lanro.datasets.provenance import Environment, check_matches, dataset_metadata
@@ -103,8 +103,7 @@ class OnlineConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
         self.sampling()  # refuses an unknown share or reward rule
-        if self.bc_on not in BC_ON:
-            raise ValueError(f"--bc-on {self.bc_on!r}: choose one of {', '.join(BC_ON)}")
+        check_bc_on(self.bc_on)
         if self.workers < 0:
             raise ValueError("--workers must be 0 (roll out in the learner) or more")
         check_backend(self.backend)
