@@ -30,8 +30,9 @@ from pathlib import Path
 from grid_cells import METHODS, MODES, final_evaluation, kept_finished, resolved_online_config, run_cell
 from grid_offline import DEFAULT_K, DEFAULT_STRATEGY, WRONG_OBJECT_PROB, offline_grid
 from grid_tables import final_table, offline_against, offline_gains, report
+from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
-from lanro.train.offline import BC_ON, OFFLINE_BC_WEIGHT
+from lanro.train.offline import OFFLINE_BC_WEIGHT
 from results_files import RESULTS, keep, kept
 
 STEPS_PER_EPISODE = 50
