@@ -10,7 +10,8 @@ small files of each (``config.json``, ``metrics.jsonl``) are copied after every 
 ``docs/results/ablations/<mode>-<hindsight>-<variant>-s<seed>/``, so the report regenerates from the
 repository. ``--report`` prints the success at fixed env-step budgets for every copied run, and for
 every variant of the grid's loop (``quarter-*``) its final policy against the grid cell of the same
-mode, method and seed (``docs/results/quarter/online/``), the difference paired by seed.
+mode, method and seed in the grid's first configuration (``docs/results/quarter-entropy-3/online/``,
+target entropy -3), the difference paired by seed.
 """
 
 from __future__ import annotations
@@ -28,10 +29,14 @@ from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
 RESULTS = ALL_RESULTS / "ablations"
-GRID = ALL_RESULTS / "quarter" / "online"
+# the grid the ablations of its loop were run against: its first configuration, whose temperature
+# steered towards -|A| = -3 (lanro-train's online default then; 0 since, docs/results.md)
+GRID = ALL_RESULTS / "quarter-entropy-3" / "online"
 # the base every variant changes: lanro-train's defaults when the ablations were run (50 cycles of 2
 # episodes per worker and 30 updates, the fixed share); argparse lets a variant's option win
 BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
+# and the temperature's target then, -|A| = -3 (online 0 since), wherever the temperature is tuned
+FIRST_TARGET_ENTROPY = ["--target-entropy", "-3"]
 # the authors' loop (16 episodes per worker per cycle) with 4x its updates and the fixed share: the
 # configuration chosen (lanro-train's defaults now, at 25 cycles per epoch)
 PAPER_LOOP_4X_FIXED = [
@@ -42,7 +47,8 @@ PAPER_LOOP_4X_FIXED = [
     "--relabel-share",
     "fixed",
 ]
-# the grid's cells (benchmarks/paper_experiment.py --preset quarter): 25 cycles, 40,000 env steps per epoch
+# the grid's first cells (benchmarks/paper_experiment.py --preset quarter, docs/results/quarter-entropy-3/):
+# 25 cycles, 40,000 env steps per epoch
 QUARTER = ["--cycles", "25", *PAPER_LOOP_4X_FIXED]
 # each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
@@ -128,6 +134,7 @@ def ablation_cell(
         "--threads",
         "1",
         *BASE,
+        *([] if "--alpha" in VARIANTS[variant] else FIRST_TARGET_ENTROPY),
         *VARIANTS[variant],
     ]
 

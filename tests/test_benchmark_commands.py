@@ -369,11 +369,17 @@ def test_a_kept_online_cell_is_reused_only_while_lanro_train_resolves_its_comman
     (kept / "config.json").write_text(json.dumps(written))
     assert grid_cells.kept_finished(kept, 15, "epoch", settings)
     # written before the ensemble and the language gate existed: still the same config
-    (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
+    before = written_before_the_ensemble(written)
+    before["sac"]["target_entropy"] = written["sac"]["target_entropy"]
+    (kept / "config.json").write_text(json.dumps(before))
     assert grid_cells.kept_finished(kept, 15, "epoch", settings)
+    # written before the target entropy was a setting, so steered towards -|A|: not today's default
+    assert written["sac"]["target_entropy"] == 0.0
+    (kept / "config.json").write_text(json.dumps(written_before_the_ensemble(written)))
+    assert not grid_cells.kept_finished(kept, 15, "epoch", settings)
     # a default of lanro-train changed since (here the temperature's target): run again, not reused
     changed = json.loads(json.dumps(written))
-    changed["sac"]["target_entropy"] = 0.0
+    changed["sac"]["target_entropy"] = -3.0
     (kept / "config.json").write_text(json.dumps(changed))
     assert not grid_cells.kept_finished(kept, 15, "epoch", settings)
     (kept / "config.json").write_text('{"trainer": "online"}')  # not a config lanro-train can read
@@ -406,6 +412,19 @@ def test_a_kept_offline_cell_is_reused_only_while_lanro_train_resolves_its_comma
     assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
     (kept / "config.json").write_text('{"trainer": "offline"}')  # not a config lanro-train can read
     assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
+
+
+def test_every_kept_online_cell_of_the_grid_is_still_the_config_its_grid_command_resolves_to():
+    """Every online cell the grid keeps (``docs/results/quarter/online/``) matches its grid command under
+    today's defaults, so the documented command reuses it; a changed online default shows here first."""
+    args = paper_experiment.parse_args(["--preset", "quarter", "--skip-offline"])
+    kept_cells = sorted((paper_experiment.RESULTS / "quarter" / "online").glob("*/config.json"))
+    assert kept_cells
+    for config_file in kept_cells:
+        mode, method, seed = config_file.parent.name.split("-")
+        cell = paper_experiment.online_cell(args, mode, method, int(seed))
+        whole = grid_cells.resolved_online_config(cell)
+        assert grid_cells.same_settings(config_file.parent, {"online_config": whole}), config_file
 
 
 def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_to():

@@ -72,8 +72,13 @@ def test_a_critic_ensemble_and_the_single_critic_shorthand_resolve():
 def test_the_target_entropy_resolves_and_is_refused_with_a_fixed_temperature(capsys):
     from lanro.train.cli import main
 
-    assert resolved().sac.target_entropy is None
+    # online the temperature steers towards entropy 0; the paper's preset and a fixed temperature keep
+    # SAC's usual -|A| (None) and no target
+    assert resolved().sac.target_entropy == 0.0
+    assert resolved("--preset", "paper").sac.target_entropy is None
+    assert resolved("--alpha", "0.2").sac.target_entropy is None
     assert resolved("--target-entropy", "-1").sac.target_entropy == -1.0
+    assert resolved("--preset", "paper", "--target-entropy", "-1").sac.target_entropy == -1.0
     assert main(["--online", "--alpha", "0.1", "--target-entropy", "0"]) == 2
     assert "--target-entropy does not apply with --alpha" in capsys.readouterr().err
 

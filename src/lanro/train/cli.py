@@ -49,6 +49,9 @@ from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, tra
 PROG = "lanro-train"
 # The paper's settings (docs/training.md): 16 workers, one critic, 1 M replay, epochs per mode.
 PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
+# online, the temperature steers towards entropy 0 rather than SAC's usual -|A|: measured to keep the
+# harder modes exploring (docs/results.md, the target entropy)
+ONLINE_TARGET_ENTROPY = 0.0
 PAPER_LOOP = {"cycles": 50, "episodes_per_worker": 2, "updates_per_cycle": 30}
 # The defaults: the sample-efficient loop of docs/results.md (16 episodes per worker per cycle, 4x the
 # paper's updates per env step), and a quarter of the paper's env steps per mode (400 k / 600 k / 600 k
@@ -106,8 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--target-entropy",
         type=float,
-        help="the policy entropy the auto-tuned temperature steers towards (default: -|A|, -3; higher "
-        "keeps exploring longer; not with --alpha)",
+        help="the policy entropy the auto-tuned temperature steers towards (default online 0, offline "
+        "and --preset paper -|A| = -3; higher keeps exploring longer; not with --alpha)",
     )
     sac.add_argument(
         "--hidden-layers",
@@ -255,6 +258,9 @@ def critic_count(args: argparse.Namespace) -> int:
 def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     """The SAC settings from the command line."""
     bc = args.bc_weight if args.bc_weight is not None else (OFFLINE_BC_WEIGHT if offline else 0.0)
+    target_entropy = args.target_entropy
+    if target_entropy is None and args.alpha is None and not offline and args.preset != "paper":
+        target_entropy = ONLINE_TARGET_ENTROPY
     config = SacConfig(
         gamma=args.gamma,
         actor_lr=args.lr,
@@ -262,7 +268,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha_lr=args.lr,
         batch_size=args.batch_size,
         alpha=args.alpha,
-        target_entropy=args.target_entropy,
+        target_entropy=target_entropy,
         critics=critic_count(args),
         target_critics=args.target_critics,
         one_hot=args.one_hot,
