@@ -156,10 +156,14 @@ class EpisodeReplay:
         self.transitions_added += n
         return self.episode_ids[-1]
 
+    def _contents_key(self) -> tuple[int, int]:
+        """Changes whenever an episode is added or evicted: what the per-episode caches are keyed on."""
+        return (self._next_id, len(self.starts))
+
     def _episode_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Episode starts, lengths and cumulative lengths as arrays, rebuilt only after the buffer changed
         (every update samples, episodes arrive once per cycle)."""
-        key = (self._next_id, len(self.starts))
+        key = self._contents_key()
         if self._index_key != key:
             lengths = np.asarray(self.lengths, dtype=np.int64)
             self._index = (np.asarray(self.starts, dtype=np.int64), lengths, np.cumsum(lengths))
@@ -169,7 +173,7 @@ class EpisodeReplay:
     def _achieving_episodes(self) -> np.ndarray:
         """bool per live episode (insertion order): whether it achieves its instruction at some step;
         rebuilt only after the buffer changed, as :meth:`_episode_index`."""
-        key = (self._next_id, len(self.starts))
+        key = self._contents_key()
         if self._achieving_key != key:
             starts, lengths, _ = self._episode_index()
             successes = np.concatenate([[0], np.cumsum(self.success, dtype=np.int64)])
