@@ -17,8 +17,15 @@ from lanro.relabel.cli import main as relabel
 from results_files import keep
 
 OFFLINE_DATASETS = {"raw": "lcsac", "heir": "heir", "hipss": "hipss"}  # offline, the method is the dataset
-DEFAULT_K = 2  # lanro-relabel's transitions per relabelled episode
-DEFAULT_STRATEGY = "future"  # lanro-relabel's choice of the steps it relabels
+# The study's learner, which the grid keeps as its default so that its kept cells stay comparable: the
+# paper's replay strategy (future, k = 2) and behaviour cloning of every transition at 2.5, lanro-relabel's
+# and lanro-train --offline's defaults before the approach-cloning learner replaced them (final, k = 50,
+# achieving transitions at 100; docs/results.md#cloning-the-approach). The grid passes every one of them
+# to the commands explicitly, and names datasets by how they differ from the study's.
+STUDY_K = 2
+STUDY_STRATEGY = "future"
+STUDY_BC_ON = "all"
+STUDY_BC_WEIGHT = 2.5
 WRONG_OBJECT_PROB = 0.5  # the noisy expert aims at a wrong object in half of its collected episodes
 GATE_NOT_PASSED = 3  # lanro-relabel's exit code when the HIPSS model stays below its gate
 
@@ -52,15 +59,15 @@ def offline_dataset_name(args: argparse.Namespace, mode: str, episodes: int, nam
     """The directory name of one of a mode's datasets: ``default-1000-raw``, ``default-1000-heir``,
     with ``-w0.9`` when the noisy expert aims at a wrong object in another share of its episodes than
     half, and after a relabelled one's name ``-final`` (``-episode``) when ``--strategy`` is not
-    lanro-relabel's default, ``-k16`` when ``--k`` is not,
+    the study's (``future``), ``-k16`` when ``--k`` is not (2),
     ``-held`` under the held reward rule, and after a HIPSS one's ``-model0.5`` when its model was
     trained on the dataset of another share (``--hipss-model-share``). Datasets (and the cells trained
     on them) are told apart by these names alone."""
     share = f"-w{args.wrong_object_prob:g}" if args.wrong_object_prob != WRONG_OBJECT_PROB else ""
     if name == "raw":
         return f"{mode}-{episodes}-raw{share}"
-    strategy = f"-{args.strategy}" if args.strategy != DEFAULT_STRATEGY else ""
-    k = f"-k{args.k}" if args.k != DEFAULT_K else ""
+    strategy = f"-{args.strategy}" if args.strategy != STUDY_STRATEGY else ""
+    k = f"-k{args.k}" if args.k != STUDY_K else ""
     rule = "-held" if args.relabel_reward == "held" else ""
     lender = borrowed_share(args)
     model = f"-model{lender:g}" if name == "hipss" and lender is not None else ""
@@ -166,12 +173,11 @@ def offline_datasets(
 
 def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabelled: bool) -> list[str]:
     """The ``lanro-train`` options of one offline cell (without ``--out``): three evaluations; on a
-    ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled."""
+    ``relabelled`` dataset with ``--relabel-ratio``, that share of every batch is relabelled; the
+    cloning options always given, so that the cell does not follow lanro-train's defaults."""
     share = ["--relabel-ratio", str(args.relabel_ratio)] if relabelled and args.relabel_ratio else []
     cloning = ["--bc-normalise"] if args.bc_normalise else []
-    cloning += ["--bc-on", args.bc_on] if args.bc_on != "all" else []
-    if args.bc_weight is not None:
-        cloning += ["--bc-weight", str(args.bc_weight)]
+    cloning += ["--bc-on", args.bc_on, "--bc-weight", f"{args.bc_weight:g}"]
     return [
         "--offline",
         "--dataset",

@@ -28,7 +28,14 @@ import time
 from pathlib import Path
 
 from grid_cells import METHODS, MODES, final_evaluation, kept_finished, resolved_online_config, run_cell
-from grid_offline import DEFAULT_K, DEFAULT_STRATEGY, WRONG_OBJECT_PROB, offline_grid
+from grid_offline import (
+    STUDY_BC_ON,
+    STUDY_BC_WEIGHT,
+    STUDY_K,
+    STUDY_STRATEGY,
+    WRONG_OBJECT_PROB,
+    offline_grid,
+)
 from grid_tables import final_table, offline_against, offline_gains, report
 from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
@@ -175,28 +182,34 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--k",
         type=int,
-        default=DEFAULT_K,
-        help="offline: relabelled transitions per hindsight episode (lanro-relabel --k)",
+        default=STUDY_K,
+        help=f"offline: relabelled transitions per hindsight episode (lanro-relabel --k; default {STUDY_K}, "
+        "the study's; lanro-relabel's own default is 50)",
     )
     parser.add_argument(
         "--strategy",
         choices=["future", "final", "episode"],
-        default=DEFAULT_STRATEGY,
-        help="offline: which steps of a hindsight episode are relabelled (lanro-relabel --strategy; "
-        "another than future names the datasets, e.g. default-1000-heir-final-k50-held)",
+        default=STUDY_STRATEGY,
+        help=f"offline: which steps of a hindsight episode are relabelled (lanro-relabel --strategy; default "
+        f"{STUDY_STRATEGY}, the study's, where lanro-relabel's is final; another names the datasets, e.g. "
+        "default-1000-heir-final-k50-held)",
     )
     parser.add_argument(
         "--bc-on",
         choices=list(BC_ON),
-        default="all",
-        help="offline: the transitions behaviour cloning imitates (lanro-train --bc-on; achieving: only "
-        "those of episodes that achieve their instruction)",
+        default=STUDY_BC_ON,
+        help=f"offline: the transitions behaviour cloning imitates (lanro-train --bc-on; default "
+        f"{STUDY_BC_ON}, the study's, where lanro-train's is achieving: only those of episodes that "
+        "achieve their instruction)",
     )
     parser.add_argument(
         "--bc-weight",
         type=float,
-        help=f"offline: the behaviour-cloning weight (lanro-train --bc-weight; default {OFFLINE_BC_WEIGHT}, "
-        "the offline default; TD3+BC's weighting with --bc-normalise is 0.4)",
+        default=STUDY_BC_WEIGHT,
+        help=f"offline: the behaviour-cloning weight (lanro-train --bc-weight; default {STUDY_BC_WEIGHT:g}, "
+        f"the study's, where lanro-train's is {OFFLINE_BC_WEIGHT:g}; TD3+BC's weighting with "
+        "--bc-normalise is 0.4). The approach-cloning learner, lanro-relabel's and lanro-train's "
+        "defaults: --strategy final --k 50 --bc-on achieving --bc-weight 100",
     )
     parser.add_argument(
         "--bc-normalise",

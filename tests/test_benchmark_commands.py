@@ -150,8 +150,10 @@ def test_offline_cells_pass_bc_normalise_on():
     plain = paper_experiment.parse_args(["--preset", "quarter"])
     assert "--bc-normalise" not in grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True)
     td3_bc = paper_experiment.parse_args(["--bc-normalise", "--bc-weight", "0.4"])
-    assert grid_offline.offline_cell(td3_bc, Path("d"), 0, relabelled=False)[-3:] == [
+    assert grid_offline.offline_cell(td3_bc, Path("d"), 0, relabelled=False)[-5:] == [
         "--bc-normalise",
+        "--bc-on",
+        "all",
         "--bc-weight",
         "0.4",
     ]
@@ -168,7 +170,8 @@ def test_datasets_relabelled_with_another_strategy_and_cells_cloning_achieving_o
     resolved = grid_cells.resolved_offline_config(cell, "default")
     assert resolved["bc_on"] == "achieving"
     plain = paper_experiment.parse_args(args[:4])
-    assert "--bc-on" not in grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True)
+    plain_cell = grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True)
+    assert plain_cell[plain_cell.index("--bc-on") + 1] == "all"  # the study's, given: not lanro-train's
     assert (
         grid_cells.resolved_offline_config(
             grid_offline.offline_cell(plain, Path("d"), 0, relabelled=True), "default"

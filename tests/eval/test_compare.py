@@ -36,11 +36,11 @@ def test_compare_groups_seeds_and_writes_a_figure(noisy_default, tmp_path, capsy
     figure = tmp_path / "curves.png"
     assert main(["--compare", *map(str, runs), "--plot", str(figure)]) == 0
     table = capsys.readouterr().out
-    assert "| default | offline BC 2.5 (def-noisy) | 2 |" in table
+    assert "| default | offline BC 100 of achieving (def-noisy) | 2 |" in table
     assert "| default | LCSAC | 1 |" in table and "true env steps" in table
     assert Image.open(figure).size[0] > 500
     groups = group([load_curve(path) for path in runs])
-    x, mean, low, high = aggregate(groups[("default", "offline BC 2.5 (def-noisy)")])
+    x, mean, low, high = aggregate(groups[("default", "offline BC 100 of achieving (def-noisy)")])
     assert x.tolist() == [20, 40] and mean.shape == low.shape == high.shape == (2,)
     assert (low <= mean).all() and (mean <= high).all()
     # a single online run: its own Wilson interval over 2 evaluation episodes is wide

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.core import RelabelConfig
+from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig
 from lanro.relabel.heir import expert_hindsight
 from lanro.relabel.hindsight import Hindsight, relabelled_record
 
@@ -56,7 +56,9 @@ def test_final_relabels_the_signal_step_and_predecessors_with_the_new_goal():
 
 def test_signal_at_the_last_step_under_future():
     source = hand_built(length=6, signal_step=5)
-    record = relabelled_record(source, 0, expert_hindsight(source, 0), "heir", RelabelConfig())
+    record = relabelled_record(
+        source, 0, expert_hindsight(source, 0), "heir", RelabelConfig(strategy="future", k=2)
+    )
     assert record.source_steps.tolist() == [5]
     assert record.rewards.tolist() == [0.0] and record.truncated.tolist() == [True]
 
@@ -117,12 +119,17 @@ def test_gating_keeps_about_the_given_fraction_and_is_seeded():
 def test_selection_depends_on_the_episode_and_seed_only():
     source = hand_built(length=50, signal_step=4)
     hindsight = Hindsight(step=4, instruction="touch the blue square", tokens=HINDSIGHT)
-    picks = {
-        tuple(relabelled_record(source, i, hindsight, "heir", RelabelConfig(seed=3)).source_steps)
-        for i in range(40)
-    }
+    config = RelabelConfig("future", k=2, seed=3)
+    picks = {tuple(relabelled_record(source, i, hindsight, "heir", config).source_steps) for i in range(40)}
     assert len(picks) > 20
-    first = relabelled_record(source, 5, hindsight, "heir", RelabelConfig(seed=3)).source_steps
-    np.testing.assert_array_equal(
-        first, relabelled_record(source, 5, hindsight, "heir", RelabelConfig(seed=3)).source_steps
-    )
+    first = relabelled_record(source, 5, hindsight, "heir", config).source_steps
+    np.testing.assert_array_equal(first, relabelled_record(source, 5, hindsight, "heir", config).source_steps)
+
+
+def test_the_default_relabels_the_whole_approach_up_to_the_signal_step():
+    """lanro-relabel's default (final, k = 50): every step from the episode's start to its signal step,
+    the approach to the object touched, with the achieved reward at the signal step only."""
+    source = hand_built(length=50, signal_step=6)
+    record = relabelled_record(source, 0, expert_hindsight(source, 0), "heir", RelabelConfig())
+    assert record.source_steps.tolist() == list(range(7))
+    np.testing.assert_array_equal(record.rewards, np.float32([REWARD_OTHER] * 6 + [REWARD_ACHIEVED]))

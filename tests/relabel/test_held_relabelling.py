@@ -51,7 +51,8 @@ def relabelled(mixed_colorshape, tmp_path_factory):
     out = {}
     for rule in ("signal", "held"):
         out[rule] = folder / f"cs-heir-{rule}"
-        assert relabel("--in", mixed_colorshape, "--out", out[rule], "--k", 50, "--relabel-reward", rule) == 0
+        command = ["--in", mixed_colorshape, "--out", out[rule], "--strategy", "future", "--k", 50]
+        assert relabel(*command, "--relabel-reward", rule) == 0
     return {rule: LanroDataset(path) for rule, path in out.items()}
 
 

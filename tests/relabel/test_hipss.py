@@ -203,8 +203,8 @@ def test_cli_trains_relabels_and_reuses_the_model(noisy_default, tmp_path, capsy
     for index in range(source.num_episodes, relabelled.num_episodes):
         record = relabelled.episode(index)
         assert record.method == "hipss" and record.instruction in sentences
-        original = source.episode(record.source_episode)
-        assert record.source_steps.min() >= original.wrong_contact_step
+        contact = source.episode(record.source_episode).wrong_contact_step
+        assert record.source_steps.tolist() == list(range(contact + 1))  # the default: the approach
     assert (relabelled.column(s.RELABEL_METHOD)[relabelled.episode_bounds[source.num_episodes] :] == 2).all()
     # Reuse on another dataset of the same mode: the gate is measured on that dataset's successes.
     again = tmp_path / "again"

@@ -19,7 +19,7 @@ def relabel(*args):
 @pytest.fixture(scope="module")
 def heir_dataset(mixed_colorshape, tmp_path_factory):
     out = tmp_path_factory.mktemp("heir") / "cs-heir"
-    assert relabel("--in", mixed_colorshape, "--out", out, "--k", 3) == 0
+    assert relabel("--in", mixed_colorshape, "--out", out, "--strategy", "future", "--k", 3) == 0
     return out
 
 
@@ -94,9 +94,10 @@ def test_the_input_is_unchanged(mixed_colorshape, heir_dataset):
 
 
 def test_same_seed_same_dataset_other_seed_differs(mixed_colorshape, heir_dataset, tmp_path):
-    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "again", "--k", 3) == 0
+    future = ["--strategy", "future", "--k", 3]
+    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "again", *future) == 0
     assert LanroDataset(tmp_path / "again").fingerprint == LanroDataset(heir_dataset).fingerprint
-    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "seed1", "--k", 3, "--seed", 1) == 0
+    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "seed1", *future, "--seed", 1) == 0
     assert LanroDataset(tmp_path / "seed1").fingerprint != LanroDataset(heir_dataset).fingerprint
 
 
@@ -108,13 +109,28 @@ def test_hindsight_prob_keeps_fewer_signals(mixed_colorshape, tmp_path):
 
 
 def test_final_strategy(mixed_colorshape, tmp_path):
-    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "final", "--strategy", "final") == 0
+    command = ["--in", mixed_colorshape, "--out", tmp_path / "final", "--strategy", "final", "--k", 2]
+    assert relabel(*command, "--relabel-reward", "signal") == 0
     out, source = LanroDataset(tmp_path / "final"), LanroDataset(mixed_colorshape)
+    assert out.num_episodes > source.num_episodes
     for index in range(source.num_episodes, out.num_episodes):
         record = out.episode(index)
         t = source.episode(record.source_episode).hindsight_step
         assert record.source_steps.tolist() == list(range(max(0, t - 2), t + 1))
         assert record.rewards[-1] == 0.0 and (record.rewards[:-1] == np.float32(-0.9)).all()
+
+
+def test_the_default_relabels_each_signals_whole_approach(mixed_colorshape, tmp_path):
+    """Without --strategy and --k: every step from the episode's start to its signal step (final, k 50)."""
+    assert relabel("--in", mixed_colorshape, "--out", tmp_path / "approach") == 0
+    out, source = LanroDataset(tmp_path / "approach"), LanroDataset(mixed_colorshape)
+    assert {"strategy": "final", "k": 50}.items() <= out.content["source"]["params"].items()
+    assert out.num_episodes > source.num_episodes
+    for index in range(source.num_episodes, out.num_episodes):
+        record = out.episode(index)
+        t = source.episode(record.source_episode).hindsight_step
+        assert record.source_steps.tolist() == list(range(t + 1))
+        assert record.rewards[-1] == 0.0 and record.success[-1]
 
 
 def test_lerobot_loads_the_relabelled_tasks(hf_offline, mixed_colorshape, heir_dataset):

@@ -56,7 +56,8 @@ def test_offline_writes_a_reloadable_checkpoint_and_is_deterministic(noisy_defau
     agent, meta = load_agent(RunDirectory(tmp_path / "a").agent_path)
     assert agent.updates == 60 and meta["vocabulary"] == LanroDataset(noisy_default).vocabulary
     config = json.loads((tmp_path / "a" / "config.json").read_text())
-    assert config["trainer"] == "offline" and config["sac"]["bc_weight"] == 2.5
+    assert config["trainer"] == "offline" and config["sac"]["bc_weight"] == 100.0
+    assert config["bc_on"] == "achieving"  # the offline defaults: the approach-cloning learner
 
 
 def test_offline_resume_continues_exactly(noisy_default, tmp_path):

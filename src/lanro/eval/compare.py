@@ -47,7 +47,8 @@ def method_of(config: dict) -> tuple[str, str]:
             label += " + prefill " + ", ".join(Path(d).name for d in config["prefill"])
         return label + (f" + BC {bc:g}" if bc else ""), "env_steps"
     datasets = ", ".join(Path(d).name for d in config.get("datasets", []))
-    return f"offline {'BC ' + format(bc, 'g') if bc else 'SAC'} ({datasets})", "updates"
+    cloned = " of achieving" if bc and config.get("bc_on", "all") == "achieving" else ""
+    return f"offline {'BC ' + format(bc, 'g') + cloned if bc else 'SAC'} ({datasets})", "updates"
 
 
 def mode_of(config: dict) -> str:

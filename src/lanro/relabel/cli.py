@@ -33,6 +33,7 @@ from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_
 from lanro.progress import progress_bar
 from lanro.relabel.core import (
     DEFAULT_K,
+    DEFAULT_STRATEGY,
     REWARD_ACHIEVED,
     REWARD_OTHER,
     REWARD_RULES,
@@ -80,11 +81,16 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument(
         "--strategy",
         choices=[s.value for s in Strategy],
-        default="future",
-        help="which steps (default future)",
+        default=DEFAULT_STRATEGY.value,
+        help=f"which steps: final (default) the signal step and up to --k before it, so with --k "
+        f"{DEFAULT_K} the whole approach to the object touched; future (the paper's, with --k 2) up to "
+        "--k drawn from the signal step on; episode up to --k drawn from the start to the signal step",
     )
     group.add_argument(
-        "--k", type=positive_int, default=DEFAULT_K, help=f"transitions per episode (default {DEFAULT_K})"
+        "--k",
+        type=positive_int,
+        default=DEFAULT_K,
+        help=f"transitions per episode (default {DEFAULT_K}; the paper's: 2)",
     )
     group.add_argument(
         "--reward-achieved",

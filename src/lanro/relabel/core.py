@@ -36,7 +36,6 @@ from enum import StrEnum
 
 import numpy as np
 
-DEFAULT_K = 2
 REWARD_ACHIEVED = 0.0
 REWARD_OTHER = -0.9
 REWARD_RULES = ("signal", "held")
@@ -59,6 +58,12 @@ class Strategy(StrEnum):
             raise ValueError(f"unknown strategy {value!r}: choose one of {valid}") from None
 
 
+# lanro-relabel's default: every step of a hindsight episode's approach, from its start up to the signal
+# step, which with behaviour cloning of the achieving transitions is what makes relabelled data pay
+# offline (docs/relabelling.md#the-default-strategy)
+DEFAULT_STRATEGY, DEFAULT_K = Strategy.FINAL, 50
+# the paper's replay strategy, 2 transitions from the signal step on: the online trainer's default
+PAPER_STRATEGY, PAPER_K = Strategy.FUTURE, 2
 GATE_STREAM, STEPS_STREAM = 0, 1  # independent random streams per episode
 
 
@@ -68,7 +73,7 @@ class RelabelConfig:
     the relabelled dataset's provenance (``seed`` drives the step choice and the gate there; online the
     trainer's generator does)."""
 
-    strategy: Strategy = Strategy.FUTURE
+    strategy: Strategy = DEFAULT_STRATEGY
     k: int = DEFAULT_K
     reward_achieved: float = REWARD_ACHIEVED
     reward_other: float = REWARD_OTHER

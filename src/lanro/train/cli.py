@@ -39,11 +39,11 @@ from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.hipss.checkpoint import CheckpointError
 from lanro.progress import progress_bar
-from lanro.relabel.core import DEFAULT_K, Strategy
+from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
-from lanro.train.offline import OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
+from lanro.train.offline import OFFLINE_BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
 from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
 
 PROG = "lanro-train"
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--bc-weight",
         type=non_negative_float,
-        help=f"behaviour-cloning weight (offline default {OFFLINE_BC_WEIGHT}, online 0)",
+        help=f"behaviour-cloning weight (offline default {OFFLINE_BC_WEIGHT:g}, online 0)",
     )
     sac.add_argument(
         "--bc-normalise",
@@ -154,10 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--bc-on",
         choices=BC_ON,
-        help="the transitions behaviour cloning imitates: all (default), or achieving: only those of "
-        "episodes that achieve their instruction (the successful episodes and every relabelled "
-        "transition), so failures teach the critic but are not imitated (online, with --bc-weight: "
-        "self-imitation)",
+        help="the transitions behaviour cloning imitates: achieving (the offline default): only those "
+        "of episodes that achieve their instruction (the successful episodes and every relabelled "
+        "transition), so failures teach the critic but are not imitated; all: every "
+        "transition (online default; online, with --bc-weight, achieving is self-imitation)",
     )
     online = parser.add_argument_group("online")
     online.add_argument("--mode", choices=[m.value for m in Mode], default="default", help="instruction mode")
@@ -194,7 +194,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     online.add_argument("--replay-size", type=positive_int, default=1_000_000)
     online.add_argument(
-        "--strategy", choices=[s.value for s in Strategy], default="future", help="HEIR/HIPSS replay strategy"
+        "--strategy",
+        choices=[s.value for s in Strategy],
+        default=PAPER_STRATEGY.value,
+        help=f"HEIR/HIPSS replay strategy (default {PAPER_STRATEGY.value}, the paper's)",
     )
     online.add_argument(
         "--n-step",
@@ -219,8 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     online.add_argument(
         "--k",
         type=positive_int,
-        default=DEFAULT_K,
-        help="relabelled transitions per hindsight episode, as lanro-relabel --k",
+        default=PAPER_K,
+        help=f"relabelled transitions per hindsight episode, as lanro-relabel --k (default {PAPER_K}, "
+        "the paper's)",
     )
     online.add_argument(
         "--relabel-ratio",
@@ -495,7 +499,7 @@ def offline_config(args: argparse.Namespace, paths: list[Path], mode: str) -> Of
         threads=args.threads or 1,
         relabel_ratio=args.relabel_ratio,
         mode=mode,
-        bc_on=args.bc_on or "all",
+        bc_on=args.bc_on or OFFLINE_BC_ON,
         sac=sac_config(args, offline=True),
     )
 

@@ -21,7 +21,11 @@ from lanro.runtime.seeds import evaluation_seeds
 from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
 
-OFFLINE_BC_WEIGHT = 2.5  # behaviour cloning's weight offline, where the data is narrow (docs/training.md)
+# behaviour cloning's weight offline: of the order of |Q| (about 40 here), so that imitating the achieving
+# transitions grounds the words (docs/training.md#behaviour-cloning-offline)
+OFFLINE_BC_WEIGHT = 100.0
+OFFLINE_BC_ON = "achieving"  # offline, only transitions that achieve their instruction are imitated
+BC_ON_BEFORE_ITS_OPTION = "all"  # what runs recorded before bc_on was a setting imitated
 
 
 @dataclass(frozen=True)
@@ -38,7 +42,7 @@ class OfflineConfig:
     mode: str | None = None  # the datasets' mode, recorded for labels (lanro-eval --compare)
     # which transitions behaviour cloning imitates: "all", or "achieving" (those of episodes that achieve
     # their instruction: the successful episodes and every relabelled transition)
-    bc_on: str = "all"
+    bc_on: str = OFFLINE_BC_ON
     sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=OFFLINE_BC_WEIGHT))
 
     def __post_init__(self) -> None:
@@ -50,8 +54,10 @@ class OfflineConfig:
 
     @classmethod
     def from_dict(cls, payload: dict) -> OfflineConfig:
-        """Inverse of :meth:`as_dict`."""
+        """Inverse of :meth:`as_dict`; a run recorded before ``bc_on`` was a setting cloned every
+        transition, and is read so, whatever today's default."""
         fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets")}
+        fields.setdefault("bc_on", BC_ON_BEFORE_ITS_OPTION)
         return cls(datasets=tuple(payload["datasets"]), sac=SacConfig.from_dict(payload["sac"]), **fields)
 
 

@@ -37,7 +37,7 @@ from lanro.env.registration import paper_env_id
 from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.hipss.training import HipssTrainConfig
-from lanro.relabel.core import RelabelConfig, Strategy, kept_by_gate
+from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, RelabelConfig, Strategy, kept_by_gate
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
@@ -68,8 +68,8 @@ class OnlineConfig:
     updates_per_cycle: int = 120  # 4x the paper's updates per env step
     eval_episodes: int = 20
     replay_size: int = 1_000_000
-    strategy: str = "future"
-    k: int = 2
+    strategy: str = PAPER_STRATEGY.value  # online the paper's; lanro-relabel's default is final, k 50
+    k: int = PAPER_K
     relabel_ratio: float = 0.25
     relabel_share: str = "fixed"  # always relabel_ratio of a batch (the authors'), or "capped"
     relabel_reward: str = "signal"  # or "held": also reward the steps where the relabelled goal holds
