@@ -70,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n"
         "  lanro-train --online --mode colorshape --hindsight hipss --seed 1 --out runs/cs-hipss-1\n"
         "  lanro-train --online --mode default --prefill data/def-noisy --out runs/def-lcsac\n"
-        "  lanro-train --offline --dataset data/cs-heir --steps 200000 --out runs/cs-heir-offline\n"
+        "  lanro-train --offline --dataset data/cs-heir --out runs/cs-heir-offline\n"
         "  lanro-train --resume runs/cs-hipss-1",
     )
     kind = parser.add_mutually_exclusive_group(required=True)
@@ -245,8 +245,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     offline = parser.add_argument_group("offline")
     offline.add_argument("--dataset", action="append", default=[], help="dataset to learn from (repeatable)")
-    offline.add_argument("--steps", type=positive_int, default=20_000, help="gradient updates")
-    offline.add_argument("--eval-every", type=positive_int, default=2_000, help="updates between evaluations")
+    defaults = OfflineConfig(datasets=())
+    offline.add_argument(
+        "--steps",
+        type=positive_int,
+        default=defaults.steps,
+        help=f"gradient updates (default {defaults.steps:,})",
+    )
+    offline.add_argument(
+        "--eval-every",
+        type=positive_int,
+        default=defaults.eval_every,
+        help=f"updates between evaluations (default {defaults.eval_every:,})",
+    )
     return parser
 
 

@@ -33,8 +33,10 @@ class OfflineConfig:
     """What ``lanro-train --offline`` runs."""
 
     datasets: tuple[str, ...]
-    steps: int = 20_000
-    eval_every: int = 2_000
+    # offline learning on a 1,000-episode dataset peaks within a few thousand updates and then falls
+    # (docs/results.md#offline-defaults); a larger dataset can take more with --steps
+    steps: int = 5_000
+    eval_every: int = 1_000
     eval_episodes: int = 20
     seed: int = 0
     threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
