@@ -7,9 +7,10 @@ tiled into a dataset of ``--frames`` frames (its episodes written again and agai
 the sizes are real). Then, alternating, best of ``--repeats``:
   - baseline: open the dataset with LanroDataset and write every episode into a new dataset with
     DatasetWriter (what any derived dataset costs at least);
-  - HEIR: ``relabel_dataset(..., "heir")`` with the defaults (future, k = 2): the same read and rewrite
-    plus one relabelled episode per expert signal.
-Prints both times and the ratio (target: HEIR at most 2x the baseline).
+  - HEIR: ``relabel_dataset(..., "heir")`` with lanro-relabel's defaults (final, k = 50: each signal's
+    whole approach) and with the paper's strategy (future, k = 2): the same read and rewrite plus one
+    relabelled episode per expert signal.
+Prints the times and each HEIR's ratio to the baseline (target: at most 2x).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from lanro.collect.config import CollectConfig
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
-from lanro.relabel.core import RelabelConfig
+from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 SEED_EPISODES = 200
@@ -72,10 +73,17 @@ def rewrite(path: Path, out: Path) -> float:
     return time.perf_counter() - start
 
 
-def heir(path: Path, out: Path) -> tuple[float, int]:
-    """Seconds to open ``path`` and relabel it with HEIR into ``out``; transitions relabelled."""
+HEIR_CONFIGS = {  # what is timed: lanro-relabel's defaults, and the paper's strategy
+    "defaults (final, k 50)": RelabelConfig(),
+    "paper (future, k 2)": RelabelConfig(PAPER_STRATEGY, PAPER_K),
+}
+
+
+def heir(path: Path, out: Path, config: RelabelConfig) -> tuple[float, int]:
+    """Seconds to open ``path`` and relabel it with HEIR under ``config`` into ``out``; transitions
+    relabelled."""
     start = time.perf_counter()
-    report = relabel_dataset(LanroDataset(path), out, "heir", RelabelConfig(), overwrite=True)
+    report = relabel_dataset(LanroDataset(path), out, "heir", config, overwrite=True)
     return time.perf_counter() - start, report.transitions_relabelled
 
 
@@ -94,20 +102,24 @@ def main() -> None:
         f"input: {dataset.num_frames:,} frames, {dataset.num_episodes:,} episodes "
         f"({(dataset.episodes['hindsight_step'] >= 0).sum():,} with an expert signal)"
     )
-    baseline, ours, relabelled = [], [], 0
+    baseline: list[float] = []
+    ours: dict[str, list[float]] = {name: [] for name in HEIR_CONFIGS}
+    relabelled: dict[str, int] = {}
     for _ in range(args.repeats):
         baseline.append(rewrite(dataset.path, args.work_dir / "rewrite-out"))
-        seconds, relabelled = heir(dataset.path, args.work_dir / "heir-out")
-        ours.append(seconds)
+        for name, config in HEIR_CONFIGS.items():
+            seconds, relabelled[name] = heir(dataset.path, args.work_dir / "heir-out", config)
+            ours[name].append(seconds)
     for name in ("rewrite-out", "heir-out"):
         shutil.rmtree(args.work_dir / name, ignore_errors=True)
-    b, h = min(baseline), min(ours)
+    b = min(baseline)
     print(f"read + rewrite: {b:.1f} s ({dataset.num_frames / b:,.0f} frames/s)")
-    print(
-        f"HEIR relabel:   {h:.1f} s ({dataset.num_frames / h:,.0f} frames/s, "
-        f"{relabelled:,} transitions added)"
-    )
-    print(f"ratio HEIR / rewrite: {h / b:.2f} (target <= 2)")
+    for name, times in ours.items():
+        h = min(times)
+        print(
+            f"HEIR, {name}: {h:.1f} s ({dataset.num_frames / h:,.0f} frames/s, "
+            f"{relabelled[name]:,} transitions added); ratio to rewrite {h / b:.2f} (target <= 2)"
+        )
 
 
 if __name__ == "__main__":
