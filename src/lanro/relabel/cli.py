@@ -34,6 +34,8 @@ from lanro.progress import progress_bar
 from lanro.relabel.core import (
     DEFAULT_K,
     DEFAULT_STRATEGY,
+    PAPER_K,
+    PAPER_STRATEGY,
     REWARD_ACHIEVED,
     REWARD_OTHER,
     REWARD_RULES,
@@ -83,14 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
         choices=[s.value for s in Strategy],
         default=DEFAULT_STRATEGY.value,
         help=f"which steps: final (default) the signal step and up to --k before it, so with --k "
-        f"{DEFAULT_K} the whole approach to the object touched; future (the paper's, with --k 2) up to "
+        f"{DEFAULT_K} the whole approach to the object touched; {PAPER_STRATEGY.value} (the paper's, with "
+        f"--k {PAPER_K}) up to "
         "--k drawn from the signal step on; episode up to --k drawn from the start to the signal step",
     )
     group.add_argument(
         "--k",
         type=positive_int,
         default=DEFAULT_K,
-        help=f"transitions per episode (default {DEFAULT_K}; the paper's: 2)",
+        help=f"transitions per episode (default {DEFAULT_K}; the paper's: {PAPER_K})",
     )
     group.add_argument(
         "--reward-achieved",
