@@ -44,14 +44,17 @@ from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.dataset_source import check_trainable_together
 from lanro.train.offline import OFFLINE_BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
-from lanro.train.online import HINDSIGHT_MODES, OnlineConfig, check_prefill, train_online
+from lanro.train.online import (
+    HINDSIGHT_MODES,
+    ONLINE_TARGET_ENTROPY,
+    OnlineConfig,
+    check_prefill,
+    train_online,
+)
 
 PROG = "lanro-train"
 # The paper's settings (docs/training.md): 16 workers, one critic, 1 M replay, epochs per mode.
 PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
-# online, the temperature steers towards entropy 0 rather than SAC's usual -|A|: measured to keep the
-# harder modes exploring (docs/results.md, the target entropy)
-ONLINE_TARGET_ENTROPY = 0.0
 PAPER_LOOP = {"cycles": 50, "episodes_per_worker": 2, "updates_per_cycle": 30}
 # The defaults: the sample-efficient loop of docs/results.md (16 episodes per worker per cycle, 4x the
 # paper's updates per env step), and a quarter of the paper's env steps per mode (400 k / 600 k / 600 k

@@ -53,6 +53,11 @@ HINDSIGHT_MODES = ("none", "heir", "hipss", "heir+hipss")
 RECORD_SHARDS = "record-shards"
 
 
+# online, the temperature steers towards entropy 0 rather than SAC's usual -|A|: measured to keep the
+# harder modes exploring (docs/results.md, the target entropy); offline and the paper's preset keep -|A|
+ONLINE_TARGET_ENTROPY = 0.0
+
+
 @dataclass(frozen=True)
 class OnlineConfig:
     """What ``lanro-train --online`` runs (defaults: what learns well on a 2-core machine)."""
@@ -84,7 +89,7 @@ class OnlineConfig:
     threads: int = 1  # env workers share the cores: more learner threads spin-wait and collapse
     backend: str = "local"  # rollout workers as local processes or as Ray actors
     address: str | None = None  # with backend "ray": the cluster (None: a private local instance)
-    sac: SacConfig = field(default_factory=SacConfig)
+    sac: SacConfig = field(default_factory=lambda: SacConfig(target_entropy=ONLINE_TARGET_ENTROPY))
 
     def __post_init__(self) -> None:
         if self.hindsight not in HINDSIGHT_MODES:
