@@ -180,12 +180,20 @@ def test_damaged_run_state_is_one_line(work, capsys):
     refused(capsys, train, ["--resume", work / "run"], 1, "config.json is damaged")
 
 
-@pytest.mark.parametrize("given", ["checkpoints/latest", "checkpoints/latest/agent"])
+CHECKPOINT_DIRECTORIES = [
+    "checkpoints/latest",
+    "checkpoints/latest/agent",
+    "checkpoints/best",
+    "checkpoints/best/agent",
+]
+
+
+@pytest.mark.parametrize("given", CHECKPOINT_DIRECTORIES)
 @pytest.mark.parametrize("damage", ["progress-null", "extra-file", "critic-byte"])
 def test_a_checkpoint_is_checked_whichever_directory_is_given(work, capsys, given, damage):
     from lanro.collect.cli import main as collect
 
-    latest = work / "run" / "checkpoints" / "latest"
+    latest = work / "run" / given.removesuffix("/agent")
     if damage == "progress-null":
         (latest / "progress.json").write_text("null")
     elif damage == "extra-file":
@@ -209,7 +217,7 @@ def test_a_checkpoint_is_checked_whichever_directory_is_given(work, capsys, give
     refused(capsys, collect, argv, 1, "checkpoint")
 
 
-@pytest.mark.parametrize("given", ["checkpoints/latest", "checkpoints/latest/agent"])
+@pytest.mark.parametrize("given", CHECKPOINT_DIRECTORIES)
 def test_an_intact_checkpoint_directory_is_accepted(work, capsys, given):
     assert evaluate(["--policy", str(work / "run" / given), "--episodes", "1"]) == 0
 

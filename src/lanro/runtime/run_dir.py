@@ -3,11 +3,13 @@
 runs/<name>/config.json            what was asked, fully resolved
 runs/<name>/metrics.jsonl          one JSON object per evaluation
 runs/<name>/checkpoints/latest/    the newest checkpoint (weights, optimisers, counters)
+runs/<name>/checkpoints/best/      the policy of the best evaluation so far (what lanro-eval can load)
 runs/<name>/tensorboard/           with --tensorboard
 
-A checkpoint's ``progress.json`` records the SHA-256 of every file of the checkpoint and is sealed, so
-a damaged or edited checkpoint is refused with a one-line error before it is resumed. The caller holds
-the run's lock (:mod:`lanro.locking`) while it works on a run.
+A checkpoint's (and the best policy's) ``progress.json`` records the SHA-256 of every file of the
+checkpoint and is sealed, so a damaged or edited checkpoint is refused with a one-line error before it
+is resumed or evaluated. The caller holds the run's lock (:mod:`lanro.locking`) while it works on a
+run.
 """
 
 from __future__ import annotations
@@ -95,8 +97,10 @@ class RunDirectory:
         """Before continuing the run (its lock held): remove what a killed checkpoint write left, and
         verify the newest checkpoint."""
         clean_leftovers(self.latest)
+        clean_leftovers(self.best)
         if self.has_checkpoint():
             self.progress()
+        self.best_record()
 
     @property
     def config(self) -> dict:
@@ -133,38 +137,72 @@ class RunDirectory:
         then sits aside, and the next open puts it back)."""
         return self.has_checkpoint() or any(self.latest.parent.glob(f".{self.latest.name}.replaced-*"))
 
+    @property
+    def best(self) -> Path:
+        """Directory of the policy of the best evaluation so far (``lanro-eval --policy`` loads it)."""
+        return self.path / CHECKPOINTS / "best"
+
     def write_checkpoint(self, write: Callable[[Path], None], progress: dict) -> None:
         """Build a checkpoint with ``write(directory)`` in a temporary directory, add ``progress.json``,
         then swap it in for ``latest``: a crash leaves the previous checkpoint intact."""
+        self._write_sealed(self.latest, write, progress)
+        self._progress = None
 
+    def keep_if_best(self, success: float, write: Callable[[Path], None], record: dict) -> bool:
+        """Keep the policy ``write(directory)`` writes as ``best`` when its evaluation ``success`` is
+        above the best kept so far (ties keep the earlier one), with ``record`` (when it was evaluated)
+        in its ``progress.json``. Call it before :meth:`write_checkpoint`: a run resumed from the
+        previous checkpoint then meets this evaluation again and finds it kept. Returns whether kept."""
+        kept = self.best_record()
+        if kept is not None and success <= kept["eval_success"]:
+            return False
+        self._write_sealed(self.best, write, {**record, "eval_success": success})
+        return True
+
+    def best_record(self) -> dict | None:
+        """The kept best policy's record (``eval_success`` and when), once its files are verified;
+        ``None`` before the first evaluation (a RunError when it is damaged)."""
+        if not (self.best / PROGRESS_FILE).is_file():
+            return None
+        record = self._verified(self.best, "the kept best policy", f"remove {self.best} and resume")
+        if not isinstance(record.get("eval_success"), int | float):
+            raise RunError(f"{self.best / PROGRESS_FILE} has no eval_success: remove {self.best} and resume")
+        return record
+
+    def _write_sealed(self, target: Path, write: Callable[[Path], None], progress: dict) -> None:
         def build(directory: Path) -> None:
             write(directory)
             files = records_of(directory, tree_files(directory))
             self._write_json(directory / PROGRESS_FILE, sealed({**progress, "files": files}))
 
-        write_directory(self.latest, build)
-        self._progress = None
+        write_directory(target, build)
 
     def progress(self) -> dict:
         """The counters saved with the newest checkpoint, once the checkpoint is verified: every file
         as it was written, the record sealed (else a RunError saying so)."""
-        if self._progress is not None:
-            return self._progress
-        path = self.latest / PROGRESS_FILE
-        damaged = f"the checkpoint {self.latest} is damaged or was modified"
+        if self._progress is None:
+            fix = "start the run over with --overwrite"
+            self._progress = self._verified(self.latest, "the checkpoint", fix)
+        return self._progress
+
+    @staticmethod
+    def _verified(directory: Path, what: str, fix: str) -> dict:
+        """The sealed ``progress.json`` of ``directory`` (``what``, for the error) once every file it lists
+        is as written; else a RunError ending with ``fix``."""
+        path = directory / PROGRESS_FILE
+        damaged = f"{what} {directory} is damaged or was modified"
         try:
             progress = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise RunError(f"{damaged} ({path}: {error}): start the run over with --overwrite") from None
+            raise RunError(f"{damaged} ({path}: {error}): {fix}") from None
         if not is_sealed(progress) or not isinstance(progress.get("files"), dict):
-            raise RunError(f"{damaged} ({path} was edited): start the run over with --overwrite")
+            raise RunError(f"{damaged} ({path} was edited): {fix}")
         for name, record in progress["files"].items():
-            if not matches(self.latest, name, record):
-                raise RunError(f"{damaged} ({name} differs): start the run over with --overwrite")
-        extra = set(tree_files(self.latest, (PROGRESS_FILE,))) - set(progress["files"])
+            if not matches(directory, name, record):
+                raise RunError(f"{damaged} ({name} differs): {fix}")
+        extra = set(tree_files(directory, (PROGRESS_FILE,))) - set(progress["files"])
         if extra:
-            raise RunError(f"{damaged} ({sorted(extra)[0]} was added): start the run over with --overwrite")
-        self._progress = progress
+            raise RunError(f"{damaged} ({sorted(extra)[0]} was added): {fix}")
         return progress
 
     def log(self, row: dict) -> None:
@@ -235,8 +273,11 @@ class RunDirectory:
 
 
 def verify_checkpoint(directory: Path) -> None:
-    """Check a run checkpoint directory (``checkpoints/latest``) against its sealed manifest."""
+    """Check a run checkpoint directory (``checkpoints/latest`` or ``best``) against its sealed manifest."""
     run = RunDirectory(directory.parent.parent)
+    if run.best.resolve() == directory.resolve():
+        run.best_record()
+        return
     if run.latest.resolve() != directory.resolve():
         run = _Detached(directory)
     run.progress()

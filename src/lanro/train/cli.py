@@ -638,9 +638,24 @@ def train(
         f"{last.get('updates', 0)} updates and {last.get('env_steps', 0)} env steps; "
         f"checkpoint {run.agent_path}, metrics {run.path / 'metrics.jsonl'}"
     )
+    best = run.best_record()
+    if best is not None:
+        print(f"{PROG}: {best_policy_line(run, best)}")
     if isinstance(config, OnlineConfig) and config.uses_hipss:
         print(f"{PROG}: {hipss_state(run.metrics(), config.hipss_gate)}")
     return 0
+
+
+def best_policy_line(run: RunDirectory, best: dict) -> str:
+    """Where the policy of the run's best evaluation is kept, and how to measure it without the bias of
+    having been chosen on those evaluation episodes."""
+    when = f"update {best['updates']}"
+    if best.get("env_steps"):
+        when += f", {best['env_steps']} env steps"
+    return (
+        f"the best evaluation, {best['eval_success']:.2f} at {when}, kept its policy in {run.best}; it was "
+        f"chosen on these evaluation episodes, so measure it on others with lanro-eval --policy {run.best}"
+    )
 
 
 def resume_point(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> str:

@@ -130,9 +130,10 @@ def train_offline(
                     "mode": environment.mode,
                     "env_kwargs": environment.env_kwargs,
                 }
+                write = lambda directory, meta=meta: save_agent(agent, directory / "agent", meta)  # noqa: E731
+                run.keep_if_best(result.success_rate, write, {"updates": update, "env_steps": 0})
                 run.write_checkpoint(
-                    lambda directory, meta=meta: save_agent(agent, directory / "agent", meta),
-                    {"updates": update, "env_steps": 0, "sampler": rng.bit_generator.state},
+                    write, {"updates": update, "env_steps": 0, "sampler": rng.bit_generator.state}
                 )
                 last = row
             if on_update is not None:

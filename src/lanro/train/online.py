@@ -239,14 +239,27 @@ def _fresh_state(
     return OnlineState(agent, replay, np.random.default_rng([config.seed, 0x0A1]), companion)
 
 
-def _save(run: RunDirectory, state: OnlineState, config: OnlineConfig, language: Language) -> None:
+def _save_policy(directory: Path, state: OnlineState, config: OnlineConfig, language: Language) -> None:
+    meta = {
+        "vocabulary": list(language.vocabulary),
+        "mode": language.mode.value,
+        "env_kwargs": config.env_kwargs(),
+    }
+    save_agent(state.agent, directory / "agent", meta)
+
+
+def _save(
+    run: RunDirectory, state: OnlineState, config: OnlineConfig, language: Language, success: float
+) -> None:
+    """Keep the policy when its evaluation ``success`` is the run's best so far, then checkpoint."""
+    run.keep_if_best(
+        success,
+        lambda directory: _save_policy(directory, state, config, language),
+        {"epoch": state.epoch, "env_steps": state.env_steps, "updates": state.agent.updates},
+    )
+
     def write(directory: Path) -> None:
-        meta = {
-            "vocabulary": list(language.vocabulary),
-            "mode": language.mode.value,
-            "env_kwargs": config.env_kwargs(),
-        }
-        save_agent(state.agent, directory / "agent", meta)
+        _save_policy(directory, state, config, language)
         save_replay(state.replay, directory / "replay")
         if state.companion is not None and state.companion.model is not None:
             save_checkpoint(
@@ -438,7 +451,7 @@ def train_online(
                 "seconds": round(time.perf_counter() - clock, 1),
             }
             run.log(row)
-            _save(run, state, config, language)
+            _save(run, state, config, language, result.success_rate)
             last = row
             if on_cycle is not None:
                 on_cycle(state, row)
