@@ -1,6 +1,7 @@
 """`lanro-train` end to end on real data and the real environment: offline, online, resume, record."""
 
 import json
+import shutil
 
 import pytest
 
@@ -179,3 +180,18 @@ def test_record_survives_a_resume(tmp_path):
     assert main([*base, "--epochs", "2", "--out", str(tmp_path / "straight")]) == 0
     assert resumed.num_episodes == 4
     assert resumed.fingerprint == LanroDataset(straight).fingerprint
+
+
+def test_resuming_a_finished_run_does_nothing_and_repeats_its_closing_line(tmp_path, capsys):
+    out, recorded = tmp_path / "run", tmp_path / "recorded"
+    base = ["--online", "--mode", "default", *ONLINE, "--workers", "0", "--epochs", "1"]
+    assert main([*base, "--record", str(recorded), "--out", str(out)]) == 0
+    closing = capsys.readouterr().out.splitlines()[-2:]
+    rows = metrics(out)
+    shutil.rmtree(recorded)  # killed after the last checkpoint, before the recording was assembled
+    assert main(["--resume", str(out)]) == 0
+    said = capsys.readouterr().out.splitlines()
+    extend = f"(--resume {out} --epochs N extends it)"
+    assert said[0] == f"lanro-train: {out} has finished (epoch 1 of 1): nothing to do {extend}"
+    assert said[-2:] == closing and metrics(out) == rows
+    assert LanroDataset(recorded).num_episodes == 2  # the recording, assembled again

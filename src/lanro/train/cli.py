@@ -621,7 +621,9 @@ def train(
     if args.device.type != "cpu":
         print(f"{PROG}: the learner computes on {args.device}; rollouts run on the CPU")
     try:
-        if isinstance(config, OfflineConfig):
+        if resume and finished(run, config) and not getattr(config, "record", None):
+            last = (run.metrics() or [{}])[-1]  # the closing line is its last evaluation's
+        elif isinstance(config, OfflineConfig):
             last = run_offline(run, config, resume, datasets, args.device)
         else:
             last = run_online(run, config, resume, datasets, args.device)
@@ -631,6 +633,7 @@ def train(
         if not run.resumable():
             raise UserError(f"{error}; no checkpoint was written: rerun the command") from None
         raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
+    last = last or (run.metrics() or [{}])[-1]  # a finished run resumed to assemble its recording
     interval = last.get("eval_success_ci95")
     spread = f" (95 % interval {interval[0]:.2f}-{interval[1]:.2f})" if interval else ""
     print(
@@ -658,9 +661,24 @@ def best_policy_line(run: RunDirectory, best: dict) -> str:
     )
 
 
+def finished(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> bool:
+    """Whether the run's last checkpoint holds all the work its config asks for."""
+    progress = run.progress()
+    if isinstance(config, OnlineConfig):
+        return progress["epoch"] >= config.epochs
+    return progress["updates"] >= config.steps
+
+
 def resume_point(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> str:
     """Where a resumed run continues from: its last checkpoint (work after it is done again)."""
     progress = run.progress()
+    if finished(run, config) and isinstance(config, OnlineConfig):
+        return (
+            f"{run.path} has finished (epoch {config.epochs} of {config.epochs}): nothing to do "
+            f"(--resume {run.path} --epochs N extends it)"
+        )
+    if finished(run, config):
+        return f"{run.path} has finished (update {config.steps} of {config.steps}): nothing to do"
     if isinstance(config, OnlineConfig):
         return (
             f"resuming {run.path} after epoch {progress['epoch']} of {config.epochs} "
