@@ -115,14 +115,20 @@ def resolved_offline_config(argv: list[str], mode: str) -> dict:
     return config
 
 
-def final_evaluation(run: Path, kept_to: Path, episodes: int) -> dict:
-    """The finished run's final policy on ``episodes`` evaluation episodes (``lanro-eval --policy``),
-    kept beside its metrics as ``eval-final-<episodes>.json``; skipped when kept already."""
-    target = kept_to / f"eval-final-{episodes}.json"
+POLICIES = {"final": "", "best": "checkpoints/best"}  # which policy of a run: its last, its best evaluation's
+
+
+def final_evaluation(run: Path, kept_to: Path, episodes: int, which: str = "final") -> dict:
+    """The finished run's final policy (``which`` "final"), or the policy of its best evaluation ("best",
+    kept by lanro-train in ``checkpoints/best``), on ``episodes`` evaluation episodes (``lanro-eval
+    --policy``; its seeds are disjoint from the trainer's, so the best is not measured on the episodes
+    it was chosen on), kept beside the run's metrics as ``eval-<which>-<episodes>.json``; skipped when
+    kept already."""
+    target = kept_to / f"eval-{which}-{episodes}.json"
     if not target.is_file():
-        out = run.parent / f"{run.name}-eval-final-{episodes}"  # never inside the run: an input
-        command = ["--policy", str(run), "--episodes", str(episodes)]
+        out = run.parent / f"{run.name}-eval-{which}-{episodes}"  # never inside the run: an input
+        command = ["--policy", str(run / POLICIES[which]), "--episodes", str(episodes)]
         if evaluate([*command, "--out", str(out), "--overwrite"]) != 0:
-            raise SystemExit(f"evaluating {run} failed")
+            raise SystemExit(f"evaluating {run / POLICIES[which]} failed")
         target.write_text((out / "summary.json").read_text())
     return json.loads(target.read_text())

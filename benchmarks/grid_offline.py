@@ -8,7 +8,7 @@ import argparse
 import time
 from pathlib import Path
 
-from grid_cells import kept_finished, resolved_offline_config, run_cell
+from grid_cells import POLICIES, final_evaluation, kept_finished, resolved_offline_config, run_cell
 from lanro.collect.cli import main as collect
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
@@ -204,9 +204,16 @@ def offline_settings(args: argparse.Namespace, mode: str, episodes: int, name: s
     return {"dataset": dataset_name, "offline_config": resolved_offline_config(cell, mode)}
 
 
+def evaluated(args: argparse.Namespace, kept_to: Path) -> bool:
+    """Whether the kept cell holds the evaluations ``--offline-final-episodes`` asks for (of its last
+    policy and of its best evaluation's, each on that many episodes)."""
+    episodes = args.offline_final_episodes
+    return not episodes or all((kept_to / f"eval-{which}-{episodes}.json").is_file() for which in POLICIES)
+
+
 def offline_grid(args: argparse.Namespace) -> list[Path]:
     """Per mode and dataset size: collect once, relabel with HEIR and HIPSS, train offline on each
-    (per seed)."""
+    (per seed); with ``--offline-final-episodes``, evaluate each cell's last and best policies."""
     runs = []
     for mode in args.modes:
         for episodes in args.episodes:
@@ -215,7 +222,9 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
             for name, seed in ((name, seed) for name in names for seed in args.seeds):
                 kept_to = args.results / "offline" / f"{mode}-{episodes}-{name}-{seed}"
                 settings = offline_settings(args, mode, episodes, name, seed)
-                if kept_finished(kept_to, args.offline_steps, "updates", settings):
+                if kept_finished(kept_to, args.offline_steps, "updates", settings) and evaluated(
+                    args, kept_to
+                ):
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
                     runs.append(kept_to)
                 else:
@@ -234,6 +243,8 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                 cell = offline_cell(args, path, seed, relabelled=name != "raw")
                 status = run_cell(out, cell, args.offline_steps, "updates", settings)
                 keep(out, kept_to)
+                for which in POLICIES if args.offline_final_episodes else ():
+                    final_evaluation(out, kept_to, args.offline_final_episodes, which)
                 print(
                     f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: {status} "
                     f"({time.perf_counter() - started:.0f} s)"

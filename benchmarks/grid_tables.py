@@ -92,6 +92,45 @@ def offline_gains(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def offline_stopping(folder: Path) -> str:
+    """Markdown table of keeping the best evaluation's policy instead of the last one, offline: per mode,
+    dataset size and dataset, both policies measured on the same fresh episodes (``eval-final-N.json``
+    and ``eval-best-N.json``), their difference paired by seed, and what the best policy's own
+    evaluation said (chosen on it, so optimistic: the gap to its fresh measure is the selection's bias).
+    Empty when no cell holds both."""
+    cells: dict[tuple[str, int, str], list[tuple[float, float, float]]] = {}
+    for run in kept(folder):
+        finals = sorted(run.glob("eval-final-*.json"))
+        best = run / finals[0].name.replace("final", "best") if finals else None
+        if best is None or not best.is_file():
+            continue
+        mode, episodes, name, _ = run.name.rsplit("-", 3)
+        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
+        chosen = max(row["eval_success"] for row in rows)
+        last_rate = json.loads(finals[0].read_text())["success_rate"]
+        best_rate = json.loads(best.read_text())["success_rate"]
+        cells.setdefault((mode, int(episodes), name), []).append((last_rate, best_rate, chosen))
+    if not cells:
+        return ""
+    lines = [
+        "| mode | episodes | dataset | seeds | last policy | best evaluation's policy | best - last | "
+        "its own evaluation |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    for (mode, episodes, name), values in sorted(
+        cells.items(), key=lambda c: (order[c[0][0]], c[0][1], c[0][2])
+    ):
+        last, best, chosen = ([value[i] for value in values] for i in range(3))
+        label = name if name == "raw" else name.upper()
+        gain = mean_interval([b - a for a, b in zip(last, best, strict=True)])
+        lines.append(
+            f"| {mode} | {episodes:,} | {label} | {len(values)} | {mean_interval(last, rate=True)} | "
+            f"{mean_interval(best, rate=True)} | {gain} | {mean_interval(chosen, rate=True)} |"
+        )
+    return "\n".join(lines)
+
+
 def offline_against(folder: Path, baseline: Path) -> str:
     """Markdown table of how the cells of ``folder`` differ from the same cells (mode, size, dataset,
     seed) of ``baseline``, another variant of the study: the difference paired by seed, with its 95 % t

@@ -36,7 +36,7 @@ from grid_offline import (
     WRONG_OBJECT_PROB,
     offline_grid,
 )
-from grid_tables import final_table, offline_against, offline_gains, report
+from grid_tables import final_table, offline_against, offline_gains, offline_stopping, report
 from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
 from lanro.train.offline import OFFLINE_BC_WEIGHT
@@ -237,6 +237,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="evaluate every finished online cell's final policy on this many episodes (0: not; "
         "--preset quarter: 200)",
     )
+    parser.add_argument(
+        "--offline-final-episodes",
+        type=int,
+        default=0,
+        help="offline: evaluate every finished cell's last policy and the policy of its best evaluation "
+        "(lanro-train's checkpoints/best, chosen among the cell's three evaluations) on this many fresh "
+        "episodes each, kept as eval-final-N.json and eval-best-N.json (0: not)",
+    )
     parser.add_argument("--skip-online", action="store_true")
     parser.add_argument("--skip-offline", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("paper-runs"))
@@ -293,6 +301,12 @@ def main() -> None:
             if kind == "offline" and runs:
                 print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
                 print(offline_gains(args.results / kind))
+            stopping = offline_stopping(args.results / kind) if kind == "offline" and runs else ""
+            if stopping:
+                print(
+                    "\n## offline: the best evaluation's policy against the last (fresh episodes, paired)\n"
+                )
+                print(stopping)
             if kind == "offline" and runs and args.against:
                 print(f"\n## offline: against {args.against} (final evaluation, paired by seed)\n")
                 print(offline_against(args.results / kind, args.against / kind))

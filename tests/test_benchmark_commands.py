@@ -303,6 +303,54 @@ def test_each_offline_cell_of_the_grid_is_resumed_under_its_own_settings(noisy_d
     assert "raw    seed 0: done before" in again and again.count("kept in") == 1, again
 
 
+def test_offline_cells_evaluate_their_last_and_best_policies_on_fresh_episodes(
+    noisy_default, tmp_path, capsys
+):
+    """--offline-final-episodes: each cell's last policy and its best evaluation's policy measured on
+    the same fresh episodes, kept beside its metrics; a kept cell without them is evaluated, not rerun."""
+    episodes = LanroDataset(noisy_default).num_episodes
+    argv = ["--skip-online", "--modes", "default", "--methods", "lcsac", "--seeds", "0"]
+    argv += ["--episodes", str(episodes), "--offline-steps", "6", "--eval-episodes", "3"]
+    args = paper_experiment.parse_args(
+        [*argv, "--out", str(tmp_path / "out"), "--results", str(tmp_path / "kept")]
+    )
+    name = grid_offline.offline_dataset_name(args, "default", episodes, "raw")
+    shutil.copytree(noisy_default, args.out / "data" / name)
+    grid_offline.offline_grid(args)
+    kept = args.results / "offline" / f"default-{episodes}-raw-0"
+    assert not list(kept.glob("eval-*.json"))  # not asked for
+    args.offline_final_episodes = 4
+    grid_offline.offline_grid(args)
+    assert ": done before" in capsys.readouterr().out  # evaluated, not trained again
+    last = json.loads((kept / "eval-final-4.json").read_text())
+    best = json.loads((kept / "eval-best-4.json").read_text())
+    assert last["episodes"] == best["episodes"] == 4
+    rows = [json.loads(line) for line in (kept / "metrics.jsonl").read_text().splitlines()]
+    table = grid_tables.offline_stopping(args.results / "offline").splitlines()
+    expected = (
+        f"| default | {episodes:,} | raw | 1 | {last['success_rate']:.2f} | {best['success_rate']:.2f} |"
+    )
+    assert table[2].startswith(expected)
+    assert table[2].endswith(f"| {max(row['eval_success'] for row in rows):.2f} |")
+    grid_offline.offline_grid(args)
+    assert "kept in" in capsys.readouterr().out
+
+
+def test_the_best_policy_table_pairs_last_and_best_by_seed(tmp_path):
+    for seed, (last, best) in enumerate([(0.2, 0.4), (0.3, 0.4), (0.1, 0.4)]):
+        kept_offline_run(tmp_path, f"default-500-heir-{seed}", [0.5, 0.3])
+        for which, rate in (("final", last), ("best", best)):
+            summary = {"success_rate": rate, "episodes": 200}
+            (tmp_path / f"default-500-heir-{seed}" / f"eval-{which}-200.json").write_text(json.dumps(summary))
+    kept_offline_run(tmp_path, "default-500-raw-0", [0.1])  # no evaluations: left out
+    table = grid_tables.offline_stopping(tmp_path).splitlines()
+    assert table[2:] == [
+        "| default | 500 | HEIR | 3 | 0.20 (0.00 to 0.45) | 0.40 (0.40 to 0.40) | 0.20 (-0.05 to 0.45) | "
+        "0.50 (0.50 to 0.50) |"
+    ]
+    assert grid_tables.offline_stopping(tmp_path / "nothing") == ""
+
+
 def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does_not():
     rates = [0.0, 0.02, 0.1]
     assert grid_tables.mean_interval(rates, rate=True).startswith("0.04 (0.00 to ")
