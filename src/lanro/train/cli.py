@@ -6,10 +6,7 @@ import argparse
 import dataclasses
 import os
 import shutil
-import time
 from pathlib import Path
-
-import torch
 
 from lanro import locking
 from lanro.agent.checkpoint import AgentCheckpointError
@@ -38,21 +35,19 @@ from lanro.devices import add_device_argument
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.hipss.checkpoint import CheckpointError
-from lanro.progress import progress_bar
 from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
+from lanro.train.console import PROG, closing_lines, finished, resume_point, run_offline, run_online
 from lanro.train.dataset_source import check_trainable_together
-from lanro.train.offline import OFFLINE_BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig, train_offline
+from lanro.train.offline import OFFLINE_BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig
 from lanro.train.online import (
     HINDSIGHT_MODES,
     ONLINE_TARGET_ENTROPY,
     OnlineConfig,
     check_prefill,
-    train_online,
 )
 
-PROG = "lanro-train"
 # The paper's settings (docs/training.md): 16 workers, one critic, 1 M replay, epochs per mode.
 PAPER_EPOCHS = {"default": 20, "color": 30, "shape": 30, "colorshape": 50}
 PAPER_LOOP = {"cycles": 50, "episodes_per_worker": 2, "updates_per_cycle": 30}
@@ -298,75 +293,6 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
     if args.preset == "paper":
         config = dataclasses.replace(config, clip_target=False)
     return config
-
-
-def run_offline(
-    run: RunDirectory,
-    config: OfflineConfig,
-    resume: bool,
-    datasets: list[LanroDataset] | None = None,
-    device: torch.device | None = None,
-) -> dict:
-    """Offline training with a progress bar."""
-    start = run.progress()["updates"] if resume and run.has_checkpoint() else 0
-    bar = progress_bar(config.steps, "upd", "train offline")
-    bar.update(start)
-
-    def on_update(update: int, row: dict | None) -> None:
-        bar.update(1)
-        if row is not None:
-            bar.set_postfix(eval_success=f"{row['eval_success']:.2f}", refresh=False)
-
-    try:
-        return train_offline(
-            config, run, resume=resume, on_update=on_update, datasets=datasets, device=device
-        )
-    finally:
-        bar.close()
-
-
-def run_online(
-    run: RunDirectory,
-    config: OnlineConfig,
-    resume: bool,
-    prefill: list[LanroDataset] | None = None,
-    device: torch.device | None = None,
-) -> dict:
-    """Online training with a progress bar over environment steps."""
-    per_epoch = config.cycles * max(config.workers, 1) * config.episodes_per_worker * 50
-    bar = progress_bar(config.epochs * per_epoch, "step", f"train online {config.mode}")
-    state_seen = {"steps": run.progress()["env_steps"] if resume and run.has_checkpoint() else 0}
-    bar.update(state_seen["steps"])
-    latest = {"eval": "-", "clock": time.perf_counter(), "updates": None}
-
-    def on_cycle(state, row: dict | None) -> None:
-        bar.update(state.env_steps - state_seen["steps"])
-        state_seen["steps"] = state.env_steps
-        if row is not None:
-            latest["eval"] = f"{row['eval_success']:.2f}"
-        now = time.perf_counter()
-        if latest["updates"] is None:
-            latest["updates"] = state.agent.updates
-        rate = (state.agent.updates - latest["updates"]) / max(now - latest["clock"], 1e-9)
-        hipss = {}
-        if config.hindsight != "none":
-            hipss["relabelled"] = f"{state.relabelled_share:.0%}"
-        if state.companion is not None:
-            status = "active" if state.companion.active else "below gate"
-            meaning = state.companion.validation.get("meaning")
-            hipss["hipss"] = status if meaning is None else f"{status} ({meaning:.2f})"
-        bar.set_postfix(
-            updates=state.agent.updates,
-            updates_per_s=f"{rate:.1f}",
-            eval_success=latest["eval"],
-            **hipss,
-            refresh=False,
-        )
-
-    try:
-        return train_online(config, run, resume=resume, on_cycle=on_cycle, prefill=prefill, device=device)
-    finally:
-        bar.close()
 
 
 OFFLINE_ONLY = ("dataset", "steps", "eval_every")
@@ -633,79 +559,9 @@ def train(
         if not run.resumable():
             raise UserError(f"{error}; no checkpoint was written: rerun the command") from None
         raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
-    last = last or (run.metrics() or [{}])[-1]  # a finished run resumed to assemble its recording
-    interval = last.get("eval_success_ci95")
-    spread = f" (95 % interval {interval[0]:.2f}-{interval[1]:.2f})" if interval else ""
-    print(
-        f"run {run.path}: eval success {last.get('eval_success', float('nan')):.2f}{spread} after "
-        f"{last.get('updates', 0)} updates and {last.get('env_steps', 0)} env steps; "
-        f"checkpoint {run.agent_path}, metrics {run.path / 'metrics.jsonl'}"
-    )
-    best = run.best_record()
-    if best is not None:
-        print(f"{PROG}: {best_policy_line(run, best)}")
-    if isinstance(config, OnlineConfig) and config.uses_hipss:
-        print(f"{PROG}: {hipss_state(run.metrics(), config.hipss_gate)}")
+    for line in closing_lines(run, config, last or (run.metrics() or [{}])[-1]):
+        print(line)
     return 0
-
-
-def best_policy_line(run: RunDirectory, best: dict) -> str:
-    """Where the policy of the run's best evaluation is kept, and how to measure it without the bias of
-    having been chosen on those evaluation episodes."""
-    when = f"update {best['updates']}"
-    if best.get("env_steps"):
-        when += f", {best['env_steps']} env steps"
-    return (
-        f"the best evaluation, {best['eval_success']:.2f} at {when}, kept its policy in {run.best}; it was "
-        f"chosen on these evaluation episodes, so measure it on others with lanro-eval --policy {run.best}"
-    )
-
-
-def finished(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> bool:
-    """Whether the run's last checkpoint holds all the work its config asks for."""
-    progress = run.progress()
-    if isinstance(config, OnlineConfig):
-        return progress["epoch"] >= config.epochs
-    return progress["updates"] >= config.steps
-
-
-def resume_point(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> str:
-    """Where a resumed run continues from: its last checkpoint (work after it is done again)."""
-    progress = run.progress()
-    if finished(run, config) and isinstance(config, OnlineConfig):
-        return (
-            f"{run.path} has finished (epoch {config.epochs} of {config.epochs}): nothing to do "
-            f"(--resume {run.path} --epochs N extends it)"
-        )
-    if finished(run, config):
-        return f"{run.path} has finished (update {config.steps} of {config.steps}): nothing to do"
-    if isinstance(config, OnlineConfig):
-        return (
-            f"resuming {run.path} after epoch {progress['epoch']} of {config.epochs} "
-            f"({progress['env_steps']} env steps, {progress['updates']} updates); an interrupted epoch "
-            "restarts from its beginning"
-        )
-    return (
-        f"resuming {run.path} at update {progress['updates']} of {config.steps}; updates after the "
-        "last checkpoint are done again"
-    )
-
-
-def hipss_state(rows: list[dict], gate: float) -> str:
-    """Whether HIPSS took part in an online run: since which epoch, or never (and why)."""
-    active = [index for index, row in enumerate(rows, 1) if row.get("hipss_active")]
-    meanings = [row["hipss_meaning"] for row in rows if row.get("hipss_meaning") is not None]
-    best = f"{max(meanings):.2f}" if meanings else "not measured yet (too few successful episodes)"
-    if active:
-        labelled = sum(int(row.get("hipss_labelled") or 0) for row in rows)
-        return (
-            f"HIPSS active since epoch {active[0]} (held-out meaning accuracy >= gate {gate:g}); it "
-            f"labelled {labelled} episodes with wrong-object contacts over the run's epochs"
-        )
-    return (
-        f"HIPSS never passed its gate: best held-out meaning accuracy {best} < {gate:g}, so no transition "
-        "was relabelled from its predictions; train longer (--epochs with --resume) or lower --hipss-gate"
-    )
 
 
 if __name__ == "__main__":
