@@ -92,6 +92,47 @@ def offline_gains(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def offline_curves(folder: Path) -> str:
+    """Markdown table of how offline learning moves through a cell's evaluations: per mode, dataset size
+    and dataset, the mean over seeds at each evaluation, and the change from the first evaluation to the
+    last, paired by seed, with its 95 % t interval; then every mode's cells pooled per dataset size,
+    relabelled and raw apart (a fall where the data are few, a rise where there are enough, is the
+    signature of overfitting the imitated transitions)."""
+    curves: dict[tuple[str, int, str], list[list[dict]]] = {}
+    for run in kept(folder):
+        mode, episodes, name, _ = run.name.rsplit("-", 3)
+        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
+        curves.setdefault((mode, int(episodes), name), []).append(rows)
+    lines = [
+        "| mode | episodes | dataset | seeds | mean success at each evaluation (updates) | last - first |",
+        "|---|---|---|---|---|---|",
+    ]
+    order = {mode: i for i, mode in enumerate(MODES)}
+    pooled: dict[tuple[int, bool], list[float]] = {}  # (episodes, raw) -> every cell's change
+    for (mode, episodes, name), runs in sorted(
+        curves.items(), key=lambda c: (order[c[0][0]], c[0][1], c[0][2])
+    ):
+        length = min(len(rows) for rows in runs)
+        points = " / ".join(
+            f"{np.mean([rows[i]['eval_success'] for rows in runs]):.2f} ({runs[0][i]['updates']:,})"
+            for i in range(length)
+        )
+        changes = [rows[length - 1]["eval_success"] - rows[0]["eval_success"] for rows in runs]
+        pooled.setdefault((episodes, name == "raw"), []).extend(changes)
+        label = name if name == "raw" else name.upper()
+        lines.append(
+            f"| {mode} | {episodes:,} | {label} | {len(runs)} | {points} | {mean_interval(changes)} |"
+        )
+    for (episodes, raw), changes in sorted(pooled.items()):
+        falls = sum(change < 0 for change in changes)
+        label = "raw" if raw else "HEIR and HIPSS"
+        lines.append(
+            f"| every mode | {episodes:,} | {label} | {len(changes)} | {falls} of {len(changes)} cells "
+            f"fall | {mean_interval(changes)} |"
+        )
+    return "\n".join(lines)
+
+
 def offline_stopping(folder: Path) -> str:
     """Markdown table of keeping the best evaluation's policy instead of the last one, offline: per mode,
     dataset size and dataset, both policies measured on the same fresh episodes (``eval-final-N.json``

@@ -36,7 +36,14 @@ from grid_offline import (
     WRONG_OBJECT_PROB,
     offline_grid,
 )
-from grid_tables import final_table, offline_against, offline_gains, offline_stopping, report
+from grid_tables import (
+    final_table,
+    offline_against,
+    offline_curves,
+    offline_gains,
+    offline_stopping,
+    report,
+)
 from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
 from lanro.train.offline import OFFLINE_BC_WEIGHT
@@ -301,6 +308,11 @@ def main() -> None:
             if kind == "offline" and runs:
                 print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
                 print(offline_gains(args.results / kind))
+            if kind == "offline" and runs:
+                print(
+                    "\n## offline: through the evaluations (mean over seeds; last - first paired by seed)\n"
+                )
+                print(offline_curves(args.results / kind))
             stopping = offline_stopping(args.results / kind) if kind == "offline" and runs else ""
             if stopping:
                 print(

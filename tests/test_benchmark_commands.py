@@ -336,6 +336,24 @@ def test_offline_cells_evaluate_their_last_and_best_policies_on_fresh_episodes(
     assert "kept in" in capsys.readouterr().out
 
 
+def test_the_curve_table_pairs_first_and_last_evaluations_and_pools_each_size(tmp_path):
+    for seed, (first, last) in enumerate([(0.5, 0.3), (0.6, 0.3), (0.4, 0.3)]):
+        kept_offline_run(tmp_path, f"default-500-heir-{seed}", [first, 0.4, last])
+        kept_offline_run(tmp_path, f"shape-500-hipss-{seed}", [0.2, 0.2, 0.3])
+        kept_offline_run(tmp_path, f"default-500-raw-{seed}", [0.1, 0.1, 0.1])
+    table = grid_tables.offline_curves(tmp_path).splitlines()
+    assert table[2] == (
+        "| default | 500 | HEIR | 3 | 0.50 (1,000) / 0.40 (2,000) / 0.30 (3,000) | -0.20 (-0.45 to 0.05) |"
+    )
+    assert (
+        table[4]
+        == "| shape | 500 | HIPSS | 3 | 0.20 (1,000) / 0.20 (2,000) / 0.30 (3,000) | 0.10 (0.10 to 0.10) |"
+    )
+    # pooled: the six relabelled cells (three fall by 0.1-0.3, three rise by 0.1; sd 0.18, t 2.57), raw apart
+    assert table[5] == "| every mode | 500 | HEIR and HIPSS | 6 | 3 of 6 cells fall | -0.05 (-0.23 to 0.13) |"
+    assert table[6] == "| every mode | 500 | raw | 3 | 0 of 3 cells fall | 0.00 (0.00 to 0.00) |"
+
+
 def test_the_best_policy_table_pairs_last_and_best_by_seed(tmp_path):
     for seed, (last, best) in enumerate([(0.2, 0.4), (0.3, 0.4), (0.1, 0.4)]):
         kept_offline_run(tmp_path, f"default-500-heir-{seed}", [0.5, 0.3])
