@@ -195,3 +195,17 @@ def test_resuming_a_finished_run_does_nothing_and_repeats_its_closing_line(tmp_p
     assert said[0] == f"lanro-train: {out} has finished (epoch 1 of 1): nothing to do {extend}"
     assert said[-2:] == closing and metrics(out) == rows
     assert LanroDataset(recorded).num_episodes == 2  # the recording, assembled again
+
+
+def test_the_hipss_closing_line_counts_the_labels_standing_at_the_end_not_a_sum_over_epochs():
+    from lanro.train.console import hipss_state
+
+    rows = [
+        {"hipss_active": False, "hipss_meaning": 0.5, "hipss_labelled": 0},
+        {"hipss_active": True, "hipss_meaning": 0.8, "hipss_labelled": 300, "hipss_contact_share": 0.9},
+        {"hipss_active": True, "hipss_meaning": 0.9, "hipss_labelled": 420, "hipss_contact_share": 0.95},
+    ]
+    said = hipss_state(rows, 0.7)
+    assert said.startswith("HIPSS active since epoch 2 (held-out meaning accuracy >= gate 0.7)")
+    assert "its labels stand on 420 episodes of the replay (95% of those with a wrong-object contact)" in said
+    assert "720" not in said

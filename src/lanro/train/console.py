@@ -134,10 +134,14 @@ def hipss_state(rows: list[dict], gate: float) -> str:
     meanings = [row["hipss_meaning"] for row in rows if row.get("hipss_meaning") is not None]
     best = f"{max(meanings):.2f}" if meanings else "not measured yet (too few successful episodes)"
     if active:
-        labelled = sum(int(row.get("hipss_labelled") or 0) for row in rows)
+        # each epoch relabels the whole replay with the newest model: the last row is what stands
+        last = rows[-1]
+        share = last.get("hipss_contact_share")
+        of_contacts = f" ({share:.0%} of those with a wrong-object contact)" if share is not None else ""
         return (
-            f"HIPSS active since epoch {active[0]} (held-out meaning accuracy >= gate {gate:g}); it "
-            f"labelled {labelled} episodes with wrong-object contacts over the run's epochs"
+            f"HIPSS active since epoch {active[0]} (held-out meaning accuracy >= gate {gate:g}); at the "
+            f"end its labels stand on {int(last.get('hipss_labelled') or 0)} episodes of the replay"
+            f"{of_contacts}"
         )
     return (
         f"HIPSS never passed its gate: best held-out meaning accuracy {best} < {gate:g}, so no transition "
