@@ -42,6 +42,28 @@ def final_table(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def online_against(folder: Path, baseline: Path) -> str:
+    """Markdown table of the online cells (mode, method, seed) that ``folder`` and ``baseline`` (another
+    configuration of the grid) both hold with a final evaluation of as many episodes: each cell's final
+    policy in both and their difference, then the difference over every shared cell, paired, with its
+    95 % t interval. Empty when they share none."""
+    pairs = []
+    for summary_path in sorted(folder.glob("*/eval-final-*.json")):
+        other = baseline / summary_path.parent.name / summary_path.name
+        if other.is_file():
+            here = json.loads(summary_path.read_text())["success_rate"]
+            there = json.loads(other.read_text())["success_rate"]
+            pairs.append((summary_path.parent.name, here, there))
+    if not pairs:
+        return ""
+    lines = ["| cell | here | baseline | here - baseline |", "|---|---|---|---|"]
+    lines += [f"| {name} | {here:.3f} | {there:.3f} | {here - there:+.3f} |" for name, here, there in pairs]
+    changes = [here - there for _, here, there in pairs]
+    lower = sum(change < 0 for change in changes)
+    lines.append(f"| every shared cell ({len(pairs)}, {lower} lower) | | | {mean_interval(changes)} |")
+    return "\n".join(lines)
+
+
 def mean_interval(values: list[float], rate: bool = False) -> str:
     """'mean (low to high)': the mean and its 95 % Student-t interval, kept within 0 and 1 for a
     success ``rate`` (a difference of rates is not); the value alone for one, '-' for none."""

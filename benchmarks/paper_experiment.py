@@ -42,6 +42,7 @@ from grid_tables import (
     offline_curves,
     offline_gains,
     offline_stopping,
+    online_against,
     report,
 )
 from lanro.agent.lcsac import BC_ON
@@ -267,8 +268,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--against",
         type=Path,
-        help="with --report: also compare the offline cells with those of another results folder (a "
-        "variant of the study), paired by seed",
+        help="with --report: also compare the cells with those of another results folder (a variant of "
+        "the study, or the grid's first configuration), offline paired by seed, online by cell",
     )
     parser.add_argument(
         "--preset",
@@ -305,6 +306,10 @@ def main() -> None:
             if kind == "online" and list((args.results / kind).glob("*/eval-final-*.json")):
                 print("\n## online: the final policies\n")
                 print(final_table(args.results / kind))
+                against = online_against(args.results / kind, args.against / kind) if args.against else ""
+                if against:
+                    print(f"\n## online: against {args.against} (final policies, paired by cell)\n")
+                    print(against)
             if kind == "offline" and runs:
                 print("\n## offline: what relabelling gives (final evaluation, paired by seed)\n")
                 print(offline_gains(args.results / kind))

@@ -415,6 +415,29 @@ def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_
     ]
 
 
+def test_two_configurations_of_the_online_grid_are_paired_cell_by_cell(tmp_path):
+    def final(folder: Path, success: float, episodes: int = 200) -> None:
+        folder.mkdir(parents=True)
+        summary = {"success_rate": success, "episodes": episodes}
+        (folder / f"eval-final-{episodes}.json").write_text(json.dumps(summary))
+
+    new, old = tmp_path / "new", tmp_path / "old"
+    for name, (here, there) in {"default-heir-0": (0.5, 0.4), "default-heir-1": (0.35, 0.4)}.items():
+        final(new / name, here)
+        final(old / name, there)
+    final(new / "shape-heir-0", 0.3)  # only in one of them: not paired
+    final(new / "color-heir-0", 0.2)
+    final(old / "color-heir-0", 0.1, episodes=400)  # another evaluation: not paired
+    table = grid_tables.online_against(new, old).splitlines()
+    assert table[2:] == [
+        "| default-heir-0 | 0.500 | 0.400 | +0.100 |",
+        "| default-heir-1 | 0.350 | 0.400 | -0.050 |",
+        # 0.025 +- 12.706 * 0.1061 / sqrt(2)
+        "| every shared cell (2, 1 lower) | | | 0.02 (-0.93 to 0.98) |",
+    ]
+    assert grid_tables.online_against(new, tmp_path / "none") == ""
+
+
 def written_before_the_ensemble(config: dict) -> dict:
     """``config`` as a run wrote it before the critic ensemble, the language gate and the target
     entropy were settings (two critics as ``twin_critics``)."""
