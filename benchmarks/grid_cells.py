@@ -10,6 +10,7 @@ from pathlib import Path
 
 from lanro.commands import given_options
 from lanro.eval.cli import main as evaluate
+from lanro.runtime.run_dir import INPUT_FINGERPRINTS
 from lanro.train.cli import build_parser, check_options, new_config, offline_config
 from lanro.train.cli import main as train
 from lanro.train.offline import OfflineConfig
@@ -54,10 +55,11 @@ def run_cell(out: Path, args: list[str], target: int, key: str, settings: dict) 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
     """Whether the repository already keeps this cell finished (``docs/results``), trained with these
     ``settings`` (config.json fields, ``sac.bc_weight`` for a nested one; ``dataset``: the name of its
-    one dataset; ``online_config`` / ``offline_config``: the whole config a cell's command resolves to,
-    an offline one without its datasets' paths, so that a changed default of ``lanro-train`` runs the
-    cell again instead of reusing it). Then the grid reuses
-    it, so a rerun in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
+    one dataset; ``dataset_fingerprint``: its content, compared where the run recorded it, runs from
+    before the record matched by name alone; ``online_config`` / ``offline_config``: the whole config a
+    cell's command resolves to, an offline one without its datasets' paths, so that a changed default
+    of ``lanro-train`` runs the cell again instead of reusing it). Then the grid reuses it, so a rerun
+    in a fresh checkout (the scratch runs gone) only runs the cells that are missing."""
     return finished(kept_to, target, key) and same_settings(kept_to, settings)
 
 
@@ -70,6 +72,10 @@ def same_settings(run: Path, settings: dict) -> bool:
     expected = dict(settings)
     dataset_name = expected.pop("dataset", None)  # offline: the dataset's name, which holds its settings
     if dataset_name is not None and [Path(p).name for p in config.get("datasets", [])] != [dataset_name]:
+        return False
+    fingerprint = expected.pop("dataset_fingerprint", None)  # and its content, where both are known
+    recorded = config.get(INPUT_FINGERPRINTS)
+    if fingerprint is not None and recorded is not None and recorded != [fingerprint]:
         return False
     for key, kind in (("online_config", OnlineConfig), ("offline_config", OfflineConfig)):
         whole = expected.pop(key, None)

@@ -197,11 +197,20 @@ def offline_cell(args: argparse.Namespace, dataset_path: Path, seed: int, relabe
 
 def offline_settings(args: argparse.Namespace, mode: str, episodes: int, name: str, seed: int) -> dict:
     """The settings an offline cell is kept (and resumed) under (see :func:`kept_finished`): its
-    dataset's name (which holds the dataset's settings) and the whole config ``lanro-train`` resolves
-    the cell's command to, so that a changed offline default runs the cell again instead of reusing it."""
+    dataset's name (which holds the dataset's settings), the scratch dataset's fingerprint where it
+    exists, and the whole config ``lanro-train`` resolves the cell's command to, so that a changed
+    offline default runs the cell again instead of reusing it."""
     dataset_name = offline_dataset_name(args, mode, episodes, name)
-    cell = offline_cell(args, args.out / "data" / dataset_name, seed, relabelled=name != "raw")
-    return {"dataset": dataset_name, "offline_config": resolved_offline_config(cell, mode)}
+    path = args.out / "data" / dataset_name
+    cell = offline_cell(args, path, seed, relabelled=name != "raw")
+    # where the scratch dataset exists, its content too: a run on another collection of the same name is
+    # not passed off as trained on this one
+    fingerprint = LanroDataset(path).fingerprint if is_dataset(path) else None
+    return {
+        "dataset": dataset_name,
+        "dataset_fingerprint": fingerprint,
+        "offline_config": resolved_offline_config(cell, mode),
+    }
 
 
 def evaluated(args: argparse.Namespace, kept_to: Path) -> bool:
@@ -234,10 +243,11 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
             datasets = offline_datasets(args, mode, episodes, {name for name, *_ in todo})
             if "hipss" in datasets and datasets["hipss"] is None:
                 print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
-            for name, seed, kept_to, settings in todo:  # each cell resumed under its own settings
+            for name, seed, kept_to, _ in todo:  # each cell resumed under its own settings
                 path = datasets[name]
                 if path is None:
                     continue
+                settings = offline_settings(args, mode, episodes, name, seed)  # the dataset exists now
                 out = args.out / "offline" / kept_to.name
                 started = time.perf_counter()
                 cell = offline_cell(args, path, seed, relabelled=name != "raw")

@@ -336,6 +336,36 @@ def test_offline_cells_evaluate_their_last_and_best_policies_on_fresh_episodes(
     assert "kept in" in capsys.readouterr().out
 
 
+def test_a_kept_offline_cell_trained_on_another_collection_of_its_dataset_is_not_reused(
+    noisy_default, tmp_path, capsys
+):
+    """A dataset of the same name collected again with other content (another machine, another version)
+    does not inherit the kept cells trained on the first: the recorded fingerprint must match."""
+    episodes = LanroDataset(noisy_default).num_episodes
+    argv = ["--skip-online", "--modes", "default", "--methods", "lcsac", "--seeds", "0"]
+    argv += ["--episodes", str(episodes), "--offline-steps", "2", "--eval-episodes", "1"]
+    args = paper_experiment.parse_args(
+        [*argv, "--out", str(tmp_path / "out"), "--results", str(tmp_path / "kept")]
+    )
+    shutil.copytree(
+        noisy_default, args.out / "data" / grid_offline.offline_dataset_name(args, "default", episodes, "raw")
+    )
+    grid_offline.offline_grid(args)
+    kept = args.results / "offline" / f"default-{episodes}-raw-0"
+    config = json.loads((kept / "config.json").read_text())
+    assert config["dataset_fingerprints"] == [LanroDataset(noisy_default).fingerprint]
+    capsys.readouterr()
+    (kept / "config.json").write_text(json.dumps({**config, "dataset_fingerprints": ["0123456789abcdef"]}))
+    grid_offline.offline_grid(args)
+    said = capsys.readouterr().out
+    assert "kept in" not in said and ": done before" in said  # the scratch run on this dataset, kept again
+    assert json.loads((kept / "config.json").read_text()) == config
+    config.pop("dataset_fingerprints")  # a cell kept before fingerprints were recorded: matched by name
+    (kept / "config.json").write_text(json.dumps(config))
+    grid_offline.offline_grid(args)
+    assert "kept in" in capsys.readouterr().out
+
+
 def test_the_curve_table_pairs_first_and_last_evaluations_and_pools_each_size(tmp_path):
     for seed, (first, last) in enumerate([(0.5, 0.3), (0.6, 0.3), (0.4, 0.3)]):
         kept_offline_run(tmp_path, f"default-500-heir-{seed}", [first, 0.4, last])

@@ -59,6 +59,7 @@ def test_offline_writes_a_reloadable_checkpoint_and_is_deterministic(noisy_defau
     config = json.loads((tmp_path / "a" / "config.json").read_text())
     assert config["trainer"] == "offline" and config["sac"]["bc_weight"] == 100.0
     assert config["bc_on"] == "achieving"  # the offline defaults: the approach-cloning learner
+    assert config["dataset_fingerprints"] == [LanroDataset(noisy_default).fingerprint]
 
 
 def test_offline_resume_continues_exactly(noisy_default, tmp_path):
@@ -148,6 +149,12 @@ def test_online_prefill_and_record(noisy_default, tmp_path):
     assert dataset.recompute_fingerprint() == dataset.fingerprint
     replay = json.loads((out / "checkpoints" / "latest" / "replay" / "episodes.json").read_text())
     assert len(replay["starts"]) == LanroDataset(noisy_default).num_episodes + 2
+    # which data the run learned from is recorded, and kept when --resume --epochs rewrites the config
+    prefilled = [LanroDataset(noisy_default).fingerprint]
+    assert json.loads((out / "config.json").read_text())["dataset_fingerprints"] == prefilled
+    assert main(["--resume", str(out), "--epochs", "2"]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["epochs"] == 2 and config["dataset_fingerprints"] == prefilled
 
 
 def test_errors(noisy_default, tmp_path, capsys):

@@ -31,6 +31,9 @@ from lanro.file_hashes import is_sealed, matches, records_of, sealed, tree_files
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINTS = "config.json", "metrics.jsonl", "checkpoints"
 PROGRESS_FILE = "progress.json"
+# config.json's record of which data the run learned from: the content fingerprint of each input dataset
+# (offline: --dataset, online: --prefill), in their order; provenance, not a setting
+INPUT_FINGERPRINTS = "dataset_fingerprints"
 
 
 class RunError(ValueError):
@@ -59,9 +62,14 @@ class RunDirectory:
             check_replaceable(path, "run")
 
     @classmethod
-    def create(cls, path: str | Path, config: dict, overwrite: bool = False) -> RunDirectory:
+    def create(
+        cls, path: str | Path, config: dict, overwrite: bool = False, inputs: list[str] | None = None
+    ) -> RunDirectory:
         """A fresh run; refuses an existing directory unless ``overwrite``, and then replaces only a run
-        directory. The new directory is built aside and swapped in whole."""
+        directory. The new directory is built aside and swapped in whole. ``inputs``: the fingerprints
+        of the datasets it learns from, recorded in its config as ``dataset_fingerprints``."""
+        if inputs:
+            config = {**config, INPUT_FINGERPRINTS: list(inputs)}
         run = cls(path)
         clean_leftovers(run.path)  # first: it may restore a run a killed replacement moved aside
         cls.check_new(run.path, overwrite)
@@ -115,8 +123,12 @@ class RunDirectory:
         return config
 
     def save_config(self, config: dict) -> None:
-        """Replace the resolved configuration (``--resume --epochs N`` extends a run)."""
-        self._write_json(self.path / CONFIG_FILE, config)
+        """Replace the resolved configuration (``--resume --epochs N`` extends a run), keeping the record
+        of its input datasets."""
+        inputs = self.config.get(INPUT_FINGERPRINTS)
+        self._write_json(
+            self.path / CONFIG_FILE, config if inputs is None else {**config, INPUT_FINGERPRINTS: inputs}
+        )
 
     @property
     def latest(self) -> Path:

@@ -490,7 +490,8 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
     if isinstance(config, OnlineConfig):
         check_record(config.record, inputs, out, args.overwrite)
     with locking.exclusive(out, "a training run"):
-        run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite)
+        fingerprints = [dataset.fingerprint for dataset in datasets]
+        run = RunDirectory.create(out, config.as_dict(), overwrite=args.overwrite, inputs=fingerprints)
         state["run"] = run
         try:
             return train(args, run, config, resume=False, datasets=datasets)

@@ -16,7 +16,7 @@ from lanro.datasets.provenance import Environment
 from lanro.datasets.reader import LanroDataset
 from lanro.env import LanroEnv
 from lanro.runtime.evaluation import evaluate
-from lanro.runtime.run_dir import RunDirectory
+from lanro.runtime.run_dir import INPUT_FINGERPRINTS, RunDirectory
 from lanro.runtime.seeds import evaluation_seeds
 from lanro.threads import torch_threads
 from lanro.train.dataset_source import DatasetSource
@@ -58,7 +58,9 @@ class OfflineConfig:
     def from_dict(cls, payload: dict) -> OfflineConfig:
         """Inverse of :meth:`as_dict`; a run recorded before ``bc_on`` was a setting cloned every
         transition, and is read so, whatever today's default."""
-        fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets")}
+        fields = {
+            k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets", INPUT_FINGERPRINTS)
+        }
         fields.setdefault("bc_on", BC_ON_BEFORE_ITS_OPTION)
         return cls(datasets=tuple(payload["datasets"]), sac=SacConfig.from_dict(payload["sac"]), **fields)
 

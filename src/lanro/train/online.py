@@ -41,7 +41,7 @@ from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, RelabelConfig, Strategy,
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
-from lanro.runtime.run_dir import RunDirectory, RunError
+from lanro.runtime.run_dir import INPUT_FINGERPRINTS, RunDirectory, RunError
 from lanro.runtime.seeds import episode_seed, evaluation_seeds
 from lanro.runtime.shards import load_shard, save_shard, shard_has_objects, shard_path
 from lanro.runtime.workers import PolicySnapshot, RolloutWorkers
@@ -155,7 +155,9 @@ class OnlineConfig:
     @classmethod
     def from_dict(cls, payload: dict) -> OnlineConfig:
         """Inverse of :meth:`as_dict`."""
-        fields = {k: v for k, v in payload.items() if k not in ("trainer", "sac", "prefill")}
+        fields = {
+            k: v for k, v in payload.items() if k not in ("trainer", "sac", "prefill", INPUT_FINGERPRINTS)
+        }
         return cls(
             prefill=tuple(payload.get("prefill", ())), sac=SacConfig.from_dict(payload["sac"]), **fields
         )
