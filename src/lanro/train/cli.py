@@ -549,7 +549,7 @@ def train(
         print(f"{PROG}: the learner computes on {args.device}; rollouts run on the CPU")
     try:
         if resume and finished(run, config) and not getattr(config, "record", None):
-            last = (run.metrics() or [{}])[-1]  # the closing line is its last evaluation's
+            last = {}  # nothing to train: the closing line is its last evaluation's
         elif isinstance(config, OfflineConfig):
             last = run_offline(run, config, resume, datasets, args.device)
         else:
@@ -560,6 +560,7 @@ def train(
         if not run.resumable():
             raise UserError(f"{error}; no checkpoint was written: rerun the command") from None
         raise UserError(f"{error}; continue with: lanro-train --resume {run.path}") from None
+    # a finished run resumed (to assemble its recording, or for nothing) closes with its last evaluation
     for line in closing_lines(run, config, last or (run.metrics() or [{}])[-1]):
         print(line)
     return 0
