@@ -79,21 +79,31 @@ def mean_interval(values: list[float], rate: bool = False) -> str:
     return f"{mean:.2f} ({low:.2f} to {high:.2f})"
 
 
-def offline_finals(folder: Path) -> dict[tuple[str, int, str], dict[int, float]]:
-    """(mode, episodes, dataset) -> seed -> final success of the offline cells kept in ``folder``."""
+def offline_finals(folder: Path, which: str | None = None) -> dict[tuple[str, int, str], dict[int, float]]:
+    """(mode, episodes, dataset) -> seed -> final success of the offline cells kept in ``folder``: their
+    last evaluation, or with ``which`` ("final", "best") that policy's evaluation on fresh episodes
+    (``eval-<which>-N.json``; cells without one are left out)."""
     finals: dict[tuple[str, int, str], dict[int, float]] = {}
     for run in kept(folder):
         mode, episodes, name, seed = run.name.rsplit("-", 3)
-        finals.setdefault((mode, int(episodes), name), {})[int(seed)] = last_metrics(run)["eval_success"]
+        if which is None:
+            success = last_metrics(run)["eval_success"]
+        else:
+            summaries = sorted(run.glob(f"eval-{which}-*.json"))
+            if not summaries:
+                continue
+            success = json.loads(summaries[0].read_text())["success_rate"]
+        finals.setdefault((mode, int(episodes), name), {})[int(seed)] = success
     return finals
 
 
-def offline_gains(folder: Path) -> str:
+def offline_gains(folder: Path, which: str | None = None) -> str:
     """Markdown table of what relabelling gives offline: per mode and dataset size, each dataset's final
     success (mean over seeds, 95 % t interval) and the gain of HEIR and HIPSS over the raw dataset,
-    paired by seed (the same seed trains on each dataset), with its interval."""
+    paired by seed (the same seed trains on each dataset), with its interval; ``which``: as in
+    :func:`offline_finals`."""
     finals: dict[tuple[str, int], dict[str, dict[int, float]]] = {}
-    for (mode, episodes, name), by_seed in offline_finals(folder).items():
+    for (mode, episodes, name), by_seed in offline_finals(folder, which).items():
         finals.setdefault((mode, episodes), {})[name] = by_seed
 
     lines = [

@@ -324,6 +324,10 @@ def main() -> None:
                     "\n## offline: the best evaluation's policy against the last (fresh episodes, paired)\n"
                 )
                 print(stopping)
+                print(
+                    "\n## offline: what relabelling gives, the best evaluation's policies (fresh episodes)\n"
+                )
+                print(offline_gains(args.results / kind, "best"))
             if kind == "offline" and runs and args.against:
                 print(f"\n## offline: against {args.against} (final evaluation, paired by seed)\n")
                 print(offline_against(args.results / kind, args.against / kind))

@@ -397,6 +397,16 @@ def test_the_best_policy_table_pairs_last_and_best_by_seed(tmp_path):
         "0.50 (0.50 to 0.50) |"
     ]
     assert grid_tables.offline_stopping(tmp_path / "nothing") == ""
+    for seed in range(3):  # the raw cells' best policies, 0.1 each: the gains of HEIR's best over them
+        raw = tmp_path / f"default-500-raw-{seed}"
+        raw.mkdir(exist_ok=True)
+        (raw / "config.json").write_text('{"trainer": "offline", "mode": "default"}')
+        (raw / "metrics.jsonl").write_text('{"updates": 1000, "eval_success": 0.1}\n')
+        (raw / "eval-best-200.json").write_text(json.dumps({"success_rate": 0.1, "episodes": 200}))
+    gains = grid_tables.offline_gains(tmp_path, "best").splitlines()
+    assert gains[2] == (
+        "| default | 500 | 3 | 0.10 (0.10 to 0.10) | 0.40 (0.40 to 0.40) | - | 0.30 (0.30 to 0.30) | - |"
+    )
 
 
 def test_an_interval_of_success_rates_stays_within_0_and_1_and_one_of_gains_does_not():
