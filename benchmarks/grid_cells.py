@@ -20,13 +20,18 @@ METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}  # the grid's meth
 MODES = ("default", "color", "shape", "colorshape")
 
 
-def last_metrics(run: Path) -> dict | None:
-    """The run's last metrics row (None before its first evaluation)."""
+def metrics_rows(run: Path) -> list[dict]:
+    """The run's metrics rows, one per evaluation (none before its first, or without the file)."""
     path = run / "metrics.jsonl"
     if not path.is_file():
-        return None
-    rows = [line for line in path.read_text().splitlines() if line.strip()]
-    return json.loads(rows[-1]) if rows else None
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def last_metrics(run: Path) -> dict | None:
+    """The run's last metrics row (None before its first evaluation)."""
+    rows = metrics_rows(run)
+    return rows[-1] if rows else None
 
 
 def finished(run: Path, epochs_or_steps: int, key: str) -> bool:

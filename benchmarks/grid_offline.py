@@ -237,13 +237,13 @@ def offline_grid(args: argparse.Namespace) -> list[Path]:
                     print(f"offline {mode:<10} {episodes:>5} {name:<6} seed {seed}: kept in {kept_to}")
                     runs.append(kept_to)
                 else:
-                    todo.append((name, seed, kept_to, settings))
+                    todo.append((name, seed, kept_to))
             if not todo:
                 continue  # every cell kept: the datasets are not needed
             datasets = offline_datasets(args, mode, episodes, {name for name, *_ in todo})
             if "hipss" in datasets and datasets["hipss"] is None:
                 print(f"offline {mode:<10} {episodes} hipss: the HIPSS model did not pass its gate; no cells")
-            for name, seed, kept_to, _ in todo:  # each cell resumed under its own settings
+            for name, seed, kept_to in todo:  # each cell resumed under its own settings
                 path = datasets[name]
                 if path is None:
                     continue

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grid_cells import MODES, last_metrics
+from grid_cells import MODES, last_metrics, metrics_rows
 from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, plot, t_half_width_95
 from results_files import kept
 
@@ -133,8 +133,7 @@ def offline_curves(folder: Path) -> str:
     curves: dict[tuple[str, int, str], list[list[dict]]] = {}
     for run in kept(folder):
         mode, episodes, name, _ = run.name.rsplit("-", 3)
-        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
-        curves.setdefault((mode, int(episodes), name), []).append(rows)
+        curves.setdefault((mode, int(episodes), name), []).append(metrics_rows(run))
     lines = [
         "| mode | episodes | dataset | seeds | mean success at each evaluation (updates) | last - first |",
         "|---|---|---|---|---|---|",
@@ -171,18 +170,16 @@ def offline_stopping(folder: Path) -> str:
     and ``eval-best-N.json``), their difference paired by seed, and what the best policy's own
     evaluation said (chosen on it, so optimistic: the gap to its fresh measure is the selection's bias).
     Empty when no cell holds both."""
+    lasts, bests = offline_finals(folder, "final"), offline_finals(folder, "best")
     cells: dict[tuple[str, int, str], list[tuple[float, float, float]]] = {}
-    for run in kept(folder):
-        finals = sorted(run.glob("eval-final-*.json"))
-        best = run / finals[0].name.replace("final", "best") if finals else None
-        if best is None or not best.is_file():
-            continue
-        mode, episodes, name, _ = run.name.rsplit("-", 3)
-        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
-        chosen = max(row["eval_success"] for row in rows)
-        last_rate = json.loads(finals[0].read_text())["success_rate"]
-        best_rate = json.loads(best.read_text())["success_rate"]
-        cells.setdefault((mode, int(episodes), name), []).append((last_rate, best_rate, chosen))
+    for (mode, episodes, name), last_by_seed in lasts.items():
+        best_by_seed = bests.get((mode, episodes, name), {})
+        for seed in sorted(last_by_seed.keys() & best_by_seed.keys()):
+            rows = metrics_rows(folder / f"{mode}-{episodes}-{name}-{seed}")
+            chosen = max(row["eval_success"] for row in rows)
+            cells.setdefault((mode, episodes, name), []).append(
+                (last_by_seed[seed], best_by_seed[seed], chosen)
+            )
     if not cells:
         return ""
     lines = [

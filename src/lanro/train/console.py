@@ -109,12 +109,12 @@ def finished(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> bool:
 def resume_point(run: RunDirectory, config: OfflineConfig | OnlineConfig) -> str:
     """Where a resumed run continues from: its last checkpoint (work after it is done again)."""
     progress = run.progress()
-    if finished(run, config) and isinstance(config, OnlineConfig):
-        return (
-            f"{run.path} has finished (epoch {config.epochs} of {config.epochs}): nothing to do "
-            f"(--resume {run.path} --epochs N extends it)"
-        )
     if finished(run, config):
+        if isinstance(config, OnlineConfig):
+            return (
+                f"{run.path} has finished (epoch {config.epochs} of {config.epochs}): nothing to do "
+                f"(--resume {run.path} --epochs N extends it)"
+            )
         return f"{run.path} has finished (update {config.steps} of {config.steps}): nothing to do"
     if isinstance(config, OnlineConfig):
         return (
