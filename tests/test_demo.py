@@ -1,4 +1,4 @@
-"""`lanro-demo`: the expert roll-out (fast) and the whole pipeline (slow)."""
+"""`lanro-demo`: the expert roll-out, the smoke run of every stage (--quick), and the full demo (slow)."""
 
 import json
 
@@ -19,15 +19,38 @@ def test_demo_refuses_a_foreign_directory(tmp_path):
     assert (tmp_path / "mine.txt").read_text() == "keep"
 
 
-@pytest.mark.slow
-def test_pipeline_demo(tmp_path, capsys, hf_offline):
+def test_quick_demo_runs_every_stage_and_ends_with_a_verdict(tmp_path, capsys, hf_offline):
     out = tmp_path / "demo"
-    assert main(["--out", str(out), "--pipeline-episodes", "300"]) == 0
+    assert main(["--quick", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "artefacts" in printed
-    for name in ("def-noisy", "def-heir", "def-hipss"):
+    for name in ("def-raw", "def-model", "def-heir", "def-hipss"):
         assert (out / "data" / name / "meta" / "lanro.json").is_file()
-        assert (out / "runs" / f"offline-{name}" / "metrics.jsonl").is_file()
-    summary = json.loads((out / "evals" / "offline-def-hipss" / "summary.json").read_text())
-    assert summary["episodes"] == 20
-    assert (out / "evals" / "curves.png").is_file()
+    for name in ("def-raw", "def-heir", "def-hipss"):
+        assert (out / "runs" / name / "checkpoints" / "best").is_dir()
+        assert json.loads((out / "evals" / name / "summary.json").read_text())["episodes"] == 20
+    assert (out / "runs" / "online-heir" / "metrics.jsonl").is_file()
+    assert (out / "evals" / "curves.png").is_file() and (out / "evals" / "verdict.png").is_file()
+    verdict = printed[printed.index("== verdict") :]
+    assert "measured on 20 episodes it was neither trained nor chosen on" in verdict
+    for label in ("random", "raw", "HEIR", "HIPSS"):
+        assert f"\n  {label} " in verdict
+    assert "--quick is a smoke run" in verdict and "next:" in verdict
+
+
+def test_a_rerun_replaces_only_the_demos_own_output(tmp_path):
+    from lanro.demo.pipeline import fresh_directory
+
+    out = tmp_path / "demo"
+    fresh_directory(out)
+    (out / "old.txt").write_text("an earlier demo's")
+    fresh_directory(out)
+    assert not (out / "old.txt").exists() and (out / ".lanro-demo").is_file()
+
+
+@pytest.mark.slow
+def test_the_demo_shows_relabelling_beat_the_raw_data(tmp_path, capsys, hf_offline):
+    out = tmp_path / "demo"
+    assert main(["--out", str(out)]) == 0
+    verdict = capsys.readouterr().out.split("== verdict")[1]
+    assert "the policy beats the one trained on the raw data" in verdict
+    assert (out / "evals" / "verdict.png").is_file()

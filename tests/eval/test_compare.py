@@ -113,3 +113,24 @@ def test_each_method_keeps_its_colour_marker_and_dash_in_every_panel_and_its_ban
         assert len({look[1:] for look in looks.values()}) == 3
     finally:
         pyplot().close(figure)
+
+
+def test_the_caption_names_the_seeds_the_episodes_and_how_each_band_was_drawn():
+    from dataclasses import replace
+
+    import numpy as np
+
+    from lanro.eval.compare import caption
+
+    three = [replace(curve(s, 3), eval_episodes=(50, 50, 50)) for s in range(3)]
+    single = replace(
+        curve(0, 3, method="HEIR"), eval_episodes=(30, 30, 30), interval=np.zeros((3, 2), dtype=np.float64)
+    )
+    text = caption(group([*three, single]))
+    assert text.startswith("1-3 seeds per curve; 30-50 evaluation episodes per point;")
+    assert "Student's t over seeds" in text and "Wilson over a single run's episodes" in text
+    assert caption(group([single])) == (
+        "1 seed per curve; 30 evaluation episodes per point; bands: 95 % interval (Wilson over a single "
+        "run's episodes)"
+    )
+    assert "evaluation episodes not recorded" in caption(group([curve(0, 2)]))

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from lanro.eval.cli import main
-from lanro.runtime.evaluation import wilson_interval
+from lanro.runtime.evaluation import difference_interval, wilson_interval
 from lanro.train.cli import main as train
 
 
@@ -35,6 +35,14 @@ def test_report_and_summary(trained_run, tmp_path, capsys):
     assert json.loads((again / "summary.json").read_text())["per_instruction"] == report["per_instruction"]
 
 
+def test_worker_processes_give_the_same_report(trained_run, tmp_path):
+    common = ["--policy", str(trained_run), "--episodes", "6", "--json"]
+    assert main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert main([*common, "--workers", "2", "--out", str(tmp_path / "two")]) == 0
+    one = json.loads((tmp_path / "one" / "summary.json").read_text())
+    assert json.loads((tmp_path / "two" / "summary.json").read_text()) == one
+
+
 def test_a_mode_the_policy_cannot_read_is_refused(trained_run, capsys):
     assert main(["--policy", str(trained_run), "--mode", "colorshape", "--episodes", "2"]) == 1
     assert "use the trained mode" in capsys.readouterr().err
@@ -52,6 +60,17 @@ def test_wilson_interval():
     assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and wilson_interval(0, 10)[0] == pytest.approx(
         0.0
     )
+
+
+def test_difference_interval_matches_newcombes_worked_example():
+    # Newcombe (1998), Statistics in Medicine 17, example (a): 56/70 against 48/80, method 10
+    low, high = difference_interval(56, 70, 48, 80)
+    assert low == pytest.approx(0.0524, abs=1e-4) and high == pytest.approx(0.3339, abs=1e-4)
+    low, high = difference_interval(48, 80, 56, 70)  # the other way round: the mirror image
+    assert low == pytest.approx(-0.3339, abs=1e-4) and high == pytest.approx(-0.0524, abs=1e-4)
+    assert difference_interval(0, 0, 5, 10) == (-1.0, 1.0)
+    low, high = difference_interval(10, 10, 0, 10)  # at the bounds it stays inside [-1, 1]
+    assert 0.5 < low < high <= 1.0
 
 
 def test_videos_are_playable_mp4_with_every_step(trained_run, tmp_path):

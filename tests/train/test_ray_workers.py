@@ -50,5 +50,5 @@ def test_policy_evaluation_on_ray_equals_local(ray_local, local_run, tmp_path):
 
 
 def test_ray_options_need_the_ray_backend(local_run, capsys):
-    assert evaluate(["--policy", str(local_run), "--workers", "2"]) == 2
-    assert "--workers does not apply without --backend ray" in capsys.readouterr().err
+    assert evaluate(["--policy", str(local_run), "--address", "auto"]) == 2
+    assert "--address does not apply without --backend ray" in capsys.readouterr().err

@@ -94,7 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
     )
     parser.add_argument(
-        "--workers", type=positive_int, help="with --backend ray: actors (default: one per cluster CPU)"
+        "--workers",
+        type=positive_int,
+        help="with --policy: processes rolling the episodes out (local default: 1, this process; ray "
+        "default: one actor per cluster CPU); the report is the same for any count",
     )
     return parser
 
@@ -173,7 +176,7 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
     if args.hipss and not args.dataset:
         raise UserError("--hipss needs --dataset DATA", 2)
     if args.backend != "ray":
-        refuse_options(given, ("address", "workers"), "without --backend ray")
+        refuse_options(given, ("address",), "without --backend ray")
 
 
 def main(argv: list[str] | None = None) -> int:

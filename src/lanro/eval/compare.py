@@ -6,6 +6,7 @@ success."""
 from __future__ import annotations
 
 import itertools
+import textwrap
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,7 @@ class RunCurve:
     success: np.ndarray
     x_label: str
     interval: np.ndarray | None = None  # (n, 2): each evaluation's 95 % Wilson interval, where recorded
+    eval_episodes: tuple[int, ...] = ()  # the episodes of each evaluation, where recorded
 
 
 def method_of(config: dict) -> tuple[str, str]:
@@ -83,6 +85,7 @@ def load_curve(path: str | Path) -> RunCurve:
             if all("eval_success_ci95" in row for row in rows)
             else None
         ),
+        eval_episodes=tuple(int(row["eval_episodes"]) for row in rows if "eval_episodes" in row),
     )
 
 
@@ -143,6 +146,28 @@ def seed_count(curves: list[RunCurve]) -> str:
     return str(seeds) if seeds == len(curves) else f"{seeds} ({len(curves)} runs)"
 
 
+def caption(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
+    """One line saying what the figure's points and bands stand on: the seeds per curve, the episodes
+    per evaluation, and how each band was computed."""
+    curves = [curve for members in groups.values() for curve in members]
+    seeds = sorted({len({c.seed for c in members}) for members in groups.values()})
+    episodes = sorted({n for curve in curves for n in curve.eval_episodes})
+    seeds_text = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+    seeds_text += " seed" + ("" if seeds == [1] else "s") + " per curve"
+    if not episodes:
+        episodes_text = "evaluation episodes not recorded"
+    else:
+        count = f"{episodes[0]}" if len(episodes) == 1 else f"{episodes[0]}-{episodes[-1]}"
+        episodes_text = f"{count} evaluation episodes per point"
+    bands = []
+    if any(len(members) > 1 for members in groups.values()):
+        bands.append("Student's t over seeds")
+    if any(len(members) == 1 and members[0].interval is not None for members in groups.values()):
+        bands.append("Wilson over a single run's episodes")
+    band_text = f"bands: 95 % interval ({'; '.join(bands)})" if bands else "no intervals recorded"
+    return f"{seeds_text}; {episodes_text}; {band_text}"
+
+
 def markdown_table(groups: dict[tuple[str, str], list[RunCurve]]) -> str:
     """Final success per group: the mean and its 95 % interval (:func:`aggregate`; none for a single run
     that recorded none); then a note for every group whose runs were cut to the shortest one."""
@@ -190,8 +215,11 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
     # one colour, marker and dash per method across every panel; markers and dashes apart, so a
     # one-point run shows and no line hides another
     methods = sorted({method for _, method in groups})
-    looks = itertools.cycle(itertools.product("os^Dv", ["-", "--", ":", "-."]))
+    # hollow markers, each method's a size smaller than the one before, so that markers on one point
+    # nest instead of covering each other
+    looks = zip(itertools.cycle("os^Dv"), itertools.cycle(["-", "--", ":", "-."]), strict=False)  # 20 apart
     styles = {method: (f"C{index % 10}", *next(looks)) for index, method in enumerate(methods)}
+    sizes = {method: 4.0 + 2.5 * (len(methods) - 1 - index) for index, method in enumerate(methods)}
     for axis, (mode, x_label) in zip(axes[0], panels, strict=True):
         for (group_mode, method), curves in groups.items():
             if group_mode != mode or curves[0].x_label != x_label:
@@ -199,7 +227,17 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
             x, mean, low, high = aggregate(curves)
             colour, marker, dash = styles[method]
             label = f"{method} ({seed_count(curves)})"
-            axis.plot(x, mean, label=label, marker=marker, linestyle=dash, color=colour)
+            axis.plot(
+                x,
+                mean,
+                label=label,
+                marker=marker,
+                linestyle=dash,
+                color=colour,
+                markersize=sizes[method],
+                fillstyle="none",
+                markeredgewidth=1.5,
+            )
             axis.fill_between(x, low, high, alpha=0.2, color=colour)
             axis.set_xlabel(curves[0].x_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
@@ -207,7 +245,9 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
         axis.set_ylim(0, 1)
         axis.grid(alpha=0.3)
         axis.legend(fontsize=8)
-    figure.tight_layout()
+    lines = textwrap.wrap(caption(groups), width=int(15 * 5.5 * len(panels)))  # about 15 characters an inch
+    figure.text(0.5, 0.01, "\n".join(lines), ha="center", va="bottom", fontsize=8)
+    figure.tight_layout(rect=(0, 0.045 * len(lines) + 0.01, 1, 1))
     return figure
 
 

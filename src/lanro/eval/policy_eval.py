@@ -24,6 +24,7 @@ from lanro.runtime.ray_workers import RayRolloutWorkers
 from lanro.runtime.rollout import rollout
 from lanro.runtime.run_dir import resolve_checkpoint
 from lanro.runtime.seeds import policy_eval_seed
+from lanro.runtime.workers import RolloutWorkers
 
 
 def ray_rollouts(
@@ -36,6 +37,14 @@ def ray_rollouts(
     ) as actors:
         snapshot = PolicySnapshot.of(agent.actor, agent.normaliser)
         return actors.run(snapshot, list(enumerate(seeds)), deterministic=True)
+
+
+def local_rollouts(agent, meta: dict, env_kwargs: dict, seeds: list[int], workers: int) -> list:
+    """Deterministic episodes of ``agent`` for ``seeds``, rolled out on ``workers`` local processes."""
+    vocabularies = (tuple(meta["vocabulary"]), Mode.parse(env_kwargs["mode"]))
+    with RolloutWorkers(workers, env_kwargs, agent.sizes, agent.config.one_hot, vocabularies) as pool:
+        snapshot = PolicySnapshot.of(agent.actor, agent.normaliser)
+        return pool.run(snapshot, list(enumerate(seeds)), deterministic=True)
 
 
 def evaluate_policy(
@@ -55,7 +64,8 @@ def evaluate_policy(
     ``device``; its actions, and so the report, are the same up to floating point).
 
     ``backend`` "ray" rolls the episodes out on ``workers`` Ray actors at ``address`` (default one per
-    cluster CPU) instead of in this process; the episodes, and so the report, are the same.
+    cluster CPU), "local" on ``workers`` processes (default: this process); the episodes, and so the
+    report, are the same.
     """
     check_backend(backend)
     path = resolve_checkpoint(checkpoint)
@@ -80,6 +90,8 @@ def evaluate_policy(
         seeds = [policy_eval_seed(seed, index) for index in range(episodes)]
         if backend == "ray":
             records = ray_rollouts(agent, meta, env_kwargs, seeds, address, workers)
+        elif workers is not None and workers > 1:
+            records = local_rollouts(agent, meta, env_kwargs, seeds, workers)
         else:
             records = [rollout(env, policy, value) for value in seeds]
         summary = EvalResult.of(records)

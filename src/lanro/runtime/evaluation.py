@@ -25,6 +25,23 @@ def wilson_interval(successes: int, total: int) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def difference_interval(
+    successes_a: int, total_a: int, successes_b: int, total_b: int
+) -> tuple[float, float]:
+    """95 % interval of the difference of two independent success rates (a minus b): Newcombe's hybrid
+    score interval, built from each rate's Wilson interval, so it stays sound near 0 and 1 where the
+    normal approximation does not."""
+    if total_a == 0 or total_b == 0:
+        return -1.0, 1.0
+    rate_a, rate_b = successes_a / total_a, successes_b / total_b
+    low_a, high_a = wilson_interval(successes_a, total_a)
+    low_b, high_b = wilson_interval(successes_b, total_b)
+    difference = rate_a - rate_b
+    low = difference - math.sqrt((rate_a - low_a) ** 2 + (high_b - rate_b) ** 2)
+    high = difference + math.sqrt((high_a - rate_a) ** 2 + (rate_b - low_b) ** 2)
+    return max(-1.0, low), min(1.0, high)
+
+
 @dataclass(frozen=True)
 class EvalResult:
     """Outcome of ``episodes`` evaluation episodes."""

@@ -11,11 +11,11 @@ from __future__ import annotations
 from contextlib import ExitStack
 
 from lanro.agent.lcsac import Sizes
-from lanro.agent.policy import MappedPolicy, PolicySnapshot, VocabularyMapping
+from lanro.agent.policy import PolicySnapshot
 from lanro.datasets.episode import EpisodeRecord
 from lanro.env import LanroEnv
 from lanro.runtime.cluster import cluster_cpus, ray_session, restartable_actor, single_threaded_worker
-from lanro.runtime.rollout import rollout
+from lanro.runtime.workers import run_episodes
 
 
 class EpisodeActor:
@@ -33,12 +33,9 @@ class EpisodeActor:
         self, snapshot: PolicySnapshot, jobs: list[tuple[int, int]], deterministic: bool
     ) -> list[tuple[int, EpisodeRecord]]:
         """Roll out ``jobs`` (episode index, seed)."""
-        policy = snapshot.policy(self.sizes, self.one_hot, deterministic)
-        if self.vocabularies is not None:
-            policy_vocabulary, mode = self.vocabularies
-            mapping = VocabularyMapping(self.env.language.vocabulary, list(policy_vocabulary), mode)
-            policy = MappedPolicy(policy, mapping)
-        return [(index, rollout(self.env, policy, seed)) for index, seed in jobs]
+        return run_episodes(
+            self.env, snapshot, self.sizes, self.one_hot, jobs, deterministic, self.vocabularies
+        )
 
 
 class RayRolloutWorkers:

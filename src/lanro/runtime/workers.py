@@ -14,7 +14,7 @@ import queue
 import torch
 
 from lanro.agent.lcsac import Sizes
-from lanro.agent.policy import PolicySnapshot
+from lanro.agent.policy import MappedPolicy, PolicySnapshot, VocabularyMapping
 from lanro.datasets.episode import EpisodeRecord
 from lanro.env import LanroEnv
 from lanro.runtime.rollout import rollout
@@ -30,34 +30,51 @@ def run_episodes(
     one_hot: bool,
     jobs: list[tuple[int, int]],
     deterministic: bool,
+    vocabularies: tuple | None = None,
 ) -> list[tuple[int, EpisodeRecord]]:
-    """Roll out ``jobs`` (episode index, seed) with the snapshot's policy."""
+    """Roll out ``jobs`` (episode index, seed) with the snapshot's policy; with ``vocabularies`` (the
+    policy's vocabulary and the mode) the env's instructions are re-encoded into the policy's words."""
     policy = snapshot.policy(sizes, one_hot, deterministic)
+    if vocabularies is not None:
+        policy_vocabulary, mode = vocabularies
+        policy = MappedPolicy(
+            policy, VocabularyMapping(env.language.vocabulary, list(policy_vocabulary), mode)
+        )
     return [(index, rollout(env, policy, seed)) for index, seed in jobs]
 
 
 def _worker(
-    env_kwargs: dict, sizes: dict, one_hot: bool, tasks: mp.Queue, results: mp.Queue, parent: int
+    env_kwargs: dict,
+    sizes: dict,
+    one_hot: bool,
+    vocabularies: tuple | None,
+    tasks: mp.Queue,
+    results: mp.Queue,
+    parent: int,
 ) -> None:
     torch.set_num_threads(1)
     env = LanroEnv(**env_kwargs)
     shapes = Sizes(**sizes)
+
+    def answer(task: tuple) -> None:
+        snapshot, jobs, deterministic = task
+        results.put(("ok", run_episodes(env, snapshot, shapes, one_hot, jobs, deterministic, vocabularies)))
+
     try:
-        serve(
-            tasks,
-            results,
-            parent,
-            lambda task: results.put(("ok", run_episodes(env, task[0], shapes, one_hot, task[1], task[2]))),
-        )
+        serve(tasks, results, parent, answer)
     finally:
         env.close()
 
 
 class RolloutWorkers:
-    """``count`` worker processes (0: roll out in this process)."""
+    """``count`` worker processes (0: roll out in this process); ``vocabularies`` as in
+    :func:`run_episodes`."""
 
-    def __init__(self, count: int, env_kwargs: dict, sizes: Sizes, one_hot: bool) -> None:
+    def __init__(
+        self, count: int, env_kwargs: dict, sizes: Sizes, one_hot: bool, vocabularies: tuple | None = None
+    ) -> None:
         self.count, self.env_kwargs, self.sizes, self.one_hot = count, env_kwargs, sizes, one_hot
+        self.vocabularies = vocabularies
         self._local_env = LanroEnv(**env_kwargs) if count == 0 else None
         context = mp.get_context("spawn")
         self._results = context.Queue() if count else None
@@ -65,7 +82,15 @@ class RolloutWorkers:
         self._processes = [
             context.Process(
                 target=_worker,
-                args=(env_kwargs, sizes.__dict__, one_hot, self._tasks[i], self._results, os.getpid()),
+                args=(
+                    env_kwargs,
+                    sizes.__dict__,
+                    one_hot,
+                    vocabularies,
+                    self._tasks[i],
+                    self._results,
+                    os.getpid(),
+                ),
                 daemon=True,
             )
             for i in range(count)
@@ -77,7 +102,9 @@ class RolloutWorkers:
     ) -> list[EpisodeRecord]:
         """Roll out every job, spread round-robin over the workers; records come back in job order."""
         if self.count == 0:
-            done = run_episodes(self._local_env, snapshot, self.sizes, self.one_hot, jobs, deterministic)
+            done = run_episodes(
+                self._local_env, snapshot, self.sizes, self.one_hot, jobs, deterministic, self.vocabularies
+            )
             return [record for _, record in done]
         shares = [jobs[i :: self.count] for i in range(self.count)]
         busy = 0

@@ -1,0 +1,86 @@
+"""The demo's verdict: each policy's success on fresh episodes with its interval, each relabelled dataset's
+gain over the raw one with the interval of the difference, and what that means, in words."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from lanro.runtime.evaluation import difference_interval, wilson_interval
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One measured policy: its name in the verdict and its successes over fresh episodes."""
+
+    label: str  # in the table
+    description: str  # in a sentence: "the policy trained on {description}"
+    successes: int
+    episodes: int
+
+    @property
+    def rate(self) -> float:
+        """Share of the episodes that succeeded."""
+        return self.successes / self.episodes if self.episodes else 0.0
+
+    def interval(self) -> tuple[float, float]:
+        """95 % Wilson interval of :attr:`rate`."""
+        return wilson_interval(self.successes, self.episodes)
+
+
+def arm_from_summary(label: str, description: str, summary: Path) -> Arm:
+    """The arm measured by ``lanro-eval --policy ... --out DIR`` (its ``DIR/summary.json``)."""
+    report = json.loads(summary.read_text())
+    episodes = int(report["episodes"])
+    return Arm(label, description, round(float(report["success_rate"]) * episodes), episodes)
+
+
+def rate_text(arm: Arm) -> str:
+    """``0.37 (0.31-0.44)``."""
+    low, high = arm.interval()
+    return f"{arm.rate:.2f} ({low:.2f}-{high:.2f})"
+
+
+def gain_sentence(arm: Arm, baseline: Arm) -> str:
+    """What the difference of ``arm`` over ``baseline`` says, given its 95 % interval."""
+    low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
+    difference = arm.rate - baseline.rate
+    interval = f"95 % interval {low:+.2f} to {high:+.2f}"
+    if low > 0:
+        return (
+            f"Trained on {arm.description}, the policy beats the one trained on {baseline.description} by "
+            f"{difference:.2f} ({interval}): larger than its interval, not evaluation noise."
+        )
+    if high < 0:
+        return (
+            f"Trained on {arm.description}, the policy falls below the one trained on {baseline.description} "
+            f"by {-difference:.2f} ({interval})."
+        )
+    return (
+        f"The policies trained on {arm.description} and on {baseline.description} are not told apart here "
+        f"({difference:+.2f}, {interval}, which holds zero): the difference is within evaluation noise."
+    )
+
+
+def verdict(arms: list[Arm], baseline: Arm, chance: Arm) -> list[str]:
+    """The verdict's lines: a table of every arm (``chance`` and ``baseline`` first), each other arm's
+    difference from ``baseline``, then whether the best policy learned and whether each difference holds."""
+    width = max(len(arm.label) for arm in [chance, baseline, *arms])
+    lines = [f"  {arm.label:<{width}}  {rate_text(arm)}" for arm in (chance, baseline)]
+    for arm in arms:
+        low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
+        lines.append(
+            f"  {arm.label:<{width}}  {rate_text(arm)}   {arm.rate - baseline.rate:+.2f} against "
+            f"{baseline.label} ({low:+.2f} to {high:+.2f})"
+        )
+    lines.append("")
+    best = max([baseline, *arms], key=lambda arm: arm.rate)
+    if best.interval()[0] > chance.interval()[1]:
+        lines.append(
+            f"The policy trained on {best.description} learned: {best.rate:.2f} against {chance.rate:.2f} "
+            f"for {chance.description}, their intervals apart."
+        )
+    else:
+        lines.append(f"No policy is clearly above {chance.description} ({chance.rate:.2f}) here.")
+    return lines + [gain_sentence(arm, baseline) for arm in arms]
