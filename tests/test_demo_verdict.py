@@ -66,3 +66,13 @@ def test_the_verdict_figure_has_a_row_and_an_interval_per_arm(tmp_path):
         pyplot().close(figure)
     assert plot_verdict(arms, 0, tmp_path / "v.png").stat().st_size > 0
     assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_the_meaning_names_the_arms_whose_gain_holds_and_what_one_seed_leaves_open():
+    from lanro.demo.verdict import meaning
+
+    heir, close = Arm("HEIR", "h", 74, 200), Arm("HIPSS", "p", 30, 200)
+    text = meaning([heir, close], RAW, 0.9, 200)
+    assert "90% of the episodes touch the wrong object" in text and "(HEIR) succeed far more often" in text
+    assert "one training seed" in text and "--seed 1" in text
+    assert "not told apart" in meaning([close], RAW, 0.9, 200)

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
-from lanro.commands import LanroArgumentParser, positive_int, seed_value
+from lanro.commands import EXIT_INTERRUPTED, LanroArgumentParser, positive_int, seed_value
 from lanro.demo.expert import run_expert
 from lanro.demo.pipeline import FULL, QUICK, run_pipeline
 from lanro.env import Mode
@@ -59,7 +60,14 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-demo``."""
     args = build_parser().parse_args(argv)
     if not args.expert:
-        run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers)
+        try:
+            run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers)
+        except KeyboardInterrupt:
+            print(
+                f"lanro-demo: interrupted; {args.out} holds the stages done so far: rerun to start over",
+                file=sys.stderr,
+            )
+            return EXIT_INTERRUPTED
         print(NEXT_STEPS)
         return 0
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)

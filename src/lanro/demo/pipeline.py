@@ -5,11 +5,13 @@
 from __future__ import annotations
 
 import shutil
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from lanro.demo.verdict import Arm, arm_from_summary, verdict
+from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED
+from lanro.demo.verdict import Arm, arm_from_summary, meaning, verdict
 from lanro.env import LanroEnv
 from lanro.env.policies import make_policy
 from lanro.runtime.evaluation import evaluate
@@ -65,7 +67,9 @@ DATASETS = {
 
 
 def step(title: str, code: int) -> None:
-    """Stop the demo when a stage fails."""
+    """Stop the demo when a stage fails or was interrupted (the command has said why)."""
+    if code == EXIT_INTERRUPTED:
+        raise KeyboardInterrupt
     if code != 0:
         raise SystemExit(f"lanro-demo: {title} failed (exit code {code})")
 
@@ -158,9 +162,11 @@ class Stages:
         if self.budget.smoke:
             apply.append("--force")
             print("   (--quick: the model learns from too few episodes to pass its gate; relabelled anyway)")
-        if relabel(apply) != 0:
+        code = relabel(apply)
+        if code == EXIT_GATE:
             print("   HIPSS is left out of the comparison: its model missed the gate (above)")
             return ["def-raw", "def-heir"]
+        step("HIPSS relabelling", code)
         return list(DATASETS)
 
     def train_offline(self, names: list[str]) -> None:
@@ -287,7 +293,11 @@ def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm
         f"\n== verdict (seed {seed}; each policy is its run's best-evaluated checkpoint, measured on "
         f"{budget.final_episodes} episodes it was neither trained nor chosen on)"
     )
-    print("\n".join(verdict(arms[1:], arms[0], chance)))
+    for line in verdict(arms[1:], arms[0], chance):  # the table as it is, the sentences wrapped
+        print(line if line.startswith("  ") else textwrap.fill(line, width=100))
+    print(
+        textwrap.fill(meaning(arms[1:], arms[0], budget.wrong_object_prob, budget.final_episodes), width=100)
+    )
     if budget.smoke:
         print(
             "--quick is a smoke run: its numbers mean nothing. lanro-demo without it measures the comparison."

@@ -84,3 +84,30 @@ def verdict(arms: list[Arm], baseline: Arm, chance: Arm) -> list[str]:
     else:
         lines.append(f"No policy is clearly above {chance.description} ({chance.rate:.2f}) here.")
     return lines + [gain_sentence(arm, baseline) for arm in arms]
+
+
+def gain_holds(arm: Arm, baseline: Arm) -> bool:
+    """Whether ``arm`` beats ``baseline`` by more than the 95 % interval of the difference."""
+    return difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)[0] > 0
+
+
+def meaning(arms: list[Arm], baseline: Arm, wrong_share: float, final_episodes: int) -> str:
+    """What the verdict means, in a few sentences: why relabelling helps when it does, and what one
+    seed's intervals do not cover."""
+    held = [arm.label for arm in arms if gain_holds(arm, baseline)]
+    if held:
+        why = (
+            f"What it means: in the raw data {wrong_share:.0%} of the episodes touch the wrong object and "
+            "count only as failures. Relabelled with what was actually done (HEIR: the expert's words; "
+            "HIPSS: the words its model predicts from the states), their approaches become successes to "
+            f"learn from, and the policies trained on them ({' and '.join(held)}) succeed far more often."
+        )
+    else:
+        why = (
+            "What it means: at this budget relabelling is not told apart from the raw data; more episodes "
+            "and updates (the commands below) measure it."
+        )
+    return (
+        f"{why} This is one training seed: the intervals cover the {final_episodes} evaluation episodes, not "
+        "another seed's training; rerun with --seed 1 to check (docs/results.md#the-demo has seeds 0-2)."
+    )
