@@ -574,3 +574,15 @@ def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_t
         cell = grid_offline.offline_cell(args, Path(kept["datasets"][0]), kept["seed"], relabelled)
         whole = grid_cells.resolved_offline_config(cell, kept["mode"])
         assert grid_cells.same_settings(config_file.parent, {"offline_config": whole}), config_file
+
+
+def test_the_commands_the_demo_suggests_next_are_accepted():
+    """``lanro-demo``'s closing lines name a grid command and a training command: both parse."""
+    from lanro.demo.cli import NEXT_STEPS
+
+    lines = NEXT_STEPS.replace("\\\n", " ").splitlines()
+    grid = next(line for line in lines if "paper_experiment.py" in line).split("paper_experiment.py")[1]
+    args = paper_experiment.parse_args(grid.split())
+    assert args.episodes == [500, 1000] and args.seeds == [0, 1, 2] and args.skip_online
+    training = next(line for line in lines if "lanro-train" in line).split("lanro-train")[1]
+    assert accepted(training.split()).hindsight == "heir"

@@ -12,16 +12,24 @@ if TYPE_CHECKING:  # matplotlib is optional (the plot extra)
     from matplotlib.figure import Figure
 
 
-def draw_verdict(arms: list[Arm], seed: int) -> Figure:
+def draw_verdict(arms: list[Arm], seed: int, colours: dict[str, str] | None = None) -> Figure:
     """One row per arm, the first on top: its success rate as a marker, its Wilson interval as a bar, and
-    both written beside it."""
+    both written beside it; ``colours`` by arm label (the learning curves' colours; else grey)."""
     plt = pyplot()
     figure, axis = plt.subplots(figsize=(6.0, 0.6 * len(arms) + 1.4))
     rows = list(range(len(arms)))[::-1]
     for row, arm in zip(rows, arms, strict=True):
         low, high = arm.interval()
         error = [[arm.rate - low], [high - arm.rate]]
-        axis.errorbar(arm.rate, row, xerr=error, fmt="o", color=f"C{row % 10}", capsize=4, markersize=7)
+        axis.errorbar(
+            arm.rate,
+            row,
+            xerr=error,
+            fmt="o",
+            color=(colours or {}).get(arm.label, "grey"),
+            capsize=4,
+            markersize=7,
+        )
         text = f"{arm.rate:.2f} ({low:.2f}-{high:.2f})"
         axis.annotate(text, (high, row), xytext=(6, 0), textcoords="offset points", va="center", fontsize=8)
     axis.set_yticks(rows, [arm.label for arm in arms])
@@ -37,10 +45,10 @@ def draw_verdict(arms: list[Arm], seed: int) -> Figure:
     return figure
 
 
-def plot_verdict(arms: list[Arm], seed: int, path: Path) -> Path:
+def plot_verdict(arms: list[Arm], seed: int, path: Path, colours: dict[str, str] | None = None) -> Path:
     """:func:`draw_verdict` saved as PNG at ``path`` (atomically)."""
     plt = pyplot()
-    figure = draw_verdict(arms, seed)
+    figure = draw_verdict(arms, seed, colours)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:

@@ -284,7 +284,9 @@ def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm
     if figure is not None:
         from lanro.demo.figure import plot_verdict
 
-        verdict_figure = plot_verdict([chance, *arms], seed, stages.evals / "verdict.png")
+        # each dataset's colour in the learning curves, whose methods are in the order of the names
+        colours = {DATASETS[name][0]: f"C{index}" for index, name in enumerate(sorted(names))}
+        verdict_figure = plot_verdict([chance, *arms], seed, stages.evals / "verdict.png", colours)
     print(f"\nartefacts ({time.perf_counter() - stages.started:.0f} s):")
     print("\n".join(artefact_lines(stages, names, figure)))
     if figure is not None:
