@@ -238,7 +238,9 @@ class Stages:
         """The learning curves as a table and, with matplotlib, a figure."""
         from lanro.eval.cli import main as evaluate_command
 
-        self.heading("compare the learning curves")
+        self.heading(
+            "compare the learning curves (the trainer's evaluations; the verdict measures the kept policies)"
+        )
         command = ["--compare", *(str(self.runs / name) for name in names)]
         figure = self.evals / "curves.png"
         try:
@@ -255,7 +257,7 @@ class Stages:
 def artefact_lines(stages: Stages, names: list[str], figure: Path | None) -> list[str]:
     """Where every artefact went."""
     data, runs, evals = stages.data, stages.runs, stages.evals
-    datasets = ", ".join(["def-raw", "def-model", *names[1:]])
+    datasets = ", ".join(["def-raw", "def-model", "def-model-hipss", *names[1:]])
     run_names = ", ".join([*names, *(["online-heir"] if stages.budget.smoke else [])])
     summaries = ", ".join(
         f"{name}/summary.json" for name in [*names, *(["hipss"] if "def-hipss" in names else [])]
