@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from lanro.demo.verdict import Arm
-from lanro.eval.compare import pyplot
+from lanro.eval.compare import pyplot, save_png
 
 if TYPE_CHECKING:  # matplotlib is optional (the plot extra)
     from matplotlib.figure import Figure
@@ -47,14 +47,4 @@ def draw_verdict(arms: list[Arm], seed: int, colours: dict[str, str] | None = No
 
 def plot_verdict(arms: list[Arm], seed: int, path: Path, colours: dict[str, str] | None = None) -> Path:
     """:func:`draw_verdict` saved as PNG at ``path`` (atomically)."""
-    plt = pyplot()
-    figure = draw_verdict(arms, seed, colours)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    try:
-        figure.savefig(tmp, dpi=120)
-        tmp.replace(path)
-    finally:
-        plt.close(figure)
-        tmp.unlink(missing_ok=True)
-    return path
+    return save_png(draw_verdict(arms, seed, colours), path)

@@ -251,9 +251,8 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
     return figure
 
 
-def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
-    """:func:`draw` the figure and save it as PNG at ``path`` (atomically)."""
-    figure = draw(groups)
+def save_png(figure: Figure, path: Path) -> Path:
+    """Save ``figure`` as PNG at ``path`` atomically (a reader never sees half a file), then close it."""
     plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
@@ -264,3 +263,8 @@ def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
         plt.close(figure)
         tmp.unlink(missing_ok=True)
     return path
+
+
+def plot(groups: dict[tuple[str, str], list[RunCurve]], path: Path) -> Path:
+    """:func:`draw` the figure and save it as PNG at ``path`` (atomically)."""
+    return save_png(draw(groups), path)
