@@ -254,7 +254,16 @@ class Stages:
         return figure
 
 
-def artefact_lines(stages: Stages, names: list[str], figure: Path | None) -> list[str]:
+def verdict_figure(stages: Stages, names: list[str], arms: list[Arm]) -> Path:
+    """The verdict as a figure, each dataset in its colour of the learning curves (whose methods sort as
+    the dataset names do)."""
+    from lanro.demo.figure import plot_verdict
+
+    colours = {DATASETS[name][0]: f"C{index}" for index, name in enumerate(sorted(names))}
+    return plot_verdict(arms, stages.seed, stages.evals / "verdict.png", colours)
+
+
+def artefact_lines(stages: Stages, names: list[str], figures: list[Path]) -> list[str]:
     """Where every artefact went."""
     data, runs, evals = stages.data, stages.runs, stages.evals
     datasets = ", ".join(["def-raw", "def-model", "def-model-hipss", *names[1:]])
@@ -268,7 +277,7 @@ def artefact_lines(stages: Stages, names: list[str], figure: Path | None) -> lis
         f"  runs         {runs}/{run_names}   (each: checkpoints/best and latest)",
         f"  evaluations  {evals}/{summaries}",
     ]
-    return lines + ([f"  figure       {figure}"] if figure is not None else [])
+    return lines + [f"  figure       {figure}" for figure in figures]
 
 
 def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm]:
@@ -281,18 +290,11 @@ def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm
     if budget.smoke:
         stages.train_online()
     arms = stages.measure(names)
-    figure = stages.compare(names)
+    curves = stages.compare(names)
     chance = chance_arm(budget.final_episodes, FINAL_EVAL_SEED)
-    if figure is not None:
-        from lanro.demo.figure import plot_verdict
-
-        # each dataset's colour in the learning curves, whose methods are in the order of the names
-        colours = {DATASETS[name][0]: f"C{index}" for index, name in enumerate(sorted(names))}
-        verdict_figure = plot_verdict([chance, *arms], seed, stages.evals / "verdict.png", colours)
+    figures = [] if curves is None else [curves, verdict_figure(stages, names, [chance, *arms])]
     print(f"\nartefacts ({time.perf_counter() - stages.started:.0f} s):")
-    print("\n".join(artefact_lines(stages, names, figure)))
-    if figure is not None:
-        print(f"  verdict      {verdict_figure}")
+    print("\n".join(artefact_lines(stages, names, figures)))
     print(
         f"\n== verdict (seed {seed}; each policy is its run's best-evaluated checkpoint, measured on "
         f"{budget.final_episodes} episodes it was neither trained nor chosen on)"
