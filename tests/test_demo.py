@@ -54,3 +54,19 @@ def test_the_demo_shows_relabelling_beat_the_raw_data(tmp_path, capsys, hf_offli
     verdict = capsys.readouterr().out.split("== verdict")[1]
     assert "the policy beats the one trained on the raw data" in verdict
     assert (out / "evals" / "verdict.png").is_file()
+
+
+def test_a_hipss_model_below_its_gate_is_left_out_and_the_verdict_says_the_rest(tmp_path, capsys, hf_offline):
+    from dataclasses import replace
+
+    from lanro.demo.pipeline import QUICK, run_pipeline
+
+    # HIPSS learns from 12 episodes here: far too few to pass its gate, and no --force outside --quick
+    budget = replace(QUICK, model_episodes=12, updates=50, eval_every=50, smoke=False)
+    arms = run_pipeline(tmp_path / "demo", budget, seed=0, workers=1)
+    printed = capsys.readouterr().out
+    assert [arm.label for arm in arms] == ["raw", "HEIR"]
+    assert "HIPSS is left out of the comparison: its model missed the gate" in printed
+    assert not (tmp_path / "demo" / "runs" / "def-hipss").exists()
+    assert "\n  HIPSS " not in printed.split("== verdict")[1]
+    assert not (tmp_path / "demo" / "runs" / "online-heir").exists()  # online training only with --quick
