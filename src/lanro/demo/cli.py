@@ -27,11 +27,11 @@ def build_parser() -> LanroArgumentParser:
     """``lanro-demo``'s arguments."""
     parser = LanroArgumentParser(
         prog="lanro-demo",
-        description="Show what hindsight relabelling buys, in about 5 minutes on 2 cores: collect Default "
+        description="Show what hindsight relabelling buys, in about 4 minutes on 2 cores: collect Default "
         "episodes that mostly touch the wrong object, relabel them with HEIR and with HIPSS, train offline "
         "on the raw and on each relabelled dataset, measure every policy on fresh episodes, and print a "
         "figure, a table and a verdict with 95 % intervals. --quick is a smoke run of every stage (online "
-        "training too) in about a minute; --expert rolls out the scripted expert in every mode.",
+        "training too) in under a minute; --expert rolls out the scripted expert in every mode.",
         epilog="examples:\n  lanro-demo\n  lanro-demo --seed 1 --out demo-seed1\n  lanro-demo --quick\n"
         "  lanro-demo --expert --mode colorshape",
     )
