@@ -51,8 +51,9 @@ def test_a_rerun_replaces_only_the_demos_own_output(tmp_path):
 def test_the_demo_shows_relabelling_beat_the_raw_data(tmp_path, capsys, hf_offline):
     out = tmp_path / "demo"
     assert main(["--out", str(out)]) == 0
-    verdict = capsys.readouterr().out.split("== verdict")[1]
-    assert "the policy beats the one trained on the raw data" in verdict
+    verdict = " ".join(capsys.readouterr().out.split("== verdict")[1].split())  # the sentences unwrapped
+    assert "Trained on HEIR's relabelled data, the policy beats the one trained on the raw data" in verdict
+    assert "Trained on HIPSS's relabelled data, the policy beats the one trained on the raw data" in verdict
     assert (out / "evals" / "verdict.png").is_file()
 
 
