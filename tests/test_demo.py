@@ -12,6 +12,13 @@ def test_expert_demo(capsys):
     assert "expert success at the final step" in capsys.readouterr().out
 
 
+def test_options_of_the_other_kind_of_run_are_refused(capsys):
+    assert main(["--mode", "color"]) == 2
+    assert "--mode does not apply without --expert" in capsys.readouterr().err
+    assert main(["--expert", "--quick"]) == 2
+    assert "--quick does not apply to --expert" in capsys.readouterr().err
+
+
 def test_demo_refuses_a_foreign_directory(tmp_path):
     (tmp_path / "mine.txt").write_text("keep")
     with pytest.raises(SystemExit, match="was not made by lanro-demo"):

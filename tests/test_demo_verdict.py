@@ -61,7 +61,7 @@ def test_the_verdict_figure_has_a_row_and_an_interval_per_arm(tmp_path):
         bars = [segment for collection in axis.collections for segment in collection.get_segments()]
         spans = sorted((round(float(s[0][0]), 2), round(float(s[1][0]), 2)) for s in bars)
         assert spans == [(0.0, 0.02), (0.08, 0.17), (0.31, 0.44)]  # each arm's Wilson interval
-        assert "200 fresh episodes (seed 0)" in axis.get_title()
+        assert "200 fresh episodes (lanro-demo --seed 0)" in axis.get_title()
     finally:
         pyplot().close(figure)
     assert plot_verdict(arms, 0, tmp_path / "v.png").stat().st_size > 0

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import sys
+import argparse
 import time
 from pathlib import Path
 
-from lanro.commands import EXIT_INTERRUPTED, LanroArgumentParser, positive_int, seed_value
+from lanro.commands import LanroArgumentParser, positive_int, refuse_options, run_main, seed_value
 from lanro.demo.expert import run_expert
 from lanro.demo.pipeline import FULL, QUICK, run_pipeline
 from lanro.env import Mode
@@ -60,18 +60,23 @@ def build_parser() -> LanroArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lanro-demo``."""
-    args = build_parser().parse_args(argv)
+    return run_main(
+        build_parser(),
+        argv,
+        _main,
+        on_interrupt=lambda args: f"{args.out} holds the stages done so far: rerun to start over",
+    )
+
+
+def _main(args: argparse.Namespace, given: set[str]) -> int:
     if not args.expert:
-        try:
-            run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers)
-        except KeyboardInterrupt:
-            print(
-                f"lanro-demo: interrupted; {args.out} holds the stages done so far: rerun to start over",
-                file=sys.stderr,
-            )
-            return EXIT_INTERRUPTED
+        refuse_options(given, ("episodes", "mode"), "without --expert (they choose its roll-outs)")
+        run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers)
         print(NEXT_STEPS)
         return 0
+    refuse_options(
+        given, ("quick", "out", "workers"), "to --expert (it rolls out the expert in this process)"
+    )
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)
     start = time.perf_counter()
     total = wins = 0

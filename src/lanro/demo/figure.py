@@ -38,7 +38,8 @@ def draw_verdict(arms: list[Arm], seed: int, colours: dict[str, str] | None = No
     axis.set_xlabel("success rate at the last step")
     episodes = "/".join(str(n) for n in sorted({arm.episodes for arm in arms}))
     axis.set_title(
-        f"each policy on {episodes} fresh episodes (seed {seed}); bars: 95 % Wilson interval", fontsize=9
+        f"each policy on {episodes} fresh episodes (lanro-demo --seed {seed}); bars: 95 % Wilson interval",
+        fontsize=9,
     )
     axis.grid(alpha=0.3, axis="x")
     figure.tight_layout()

@@ -10,12 +10,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED
+from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED
 from lanro.demo.verdict import Arm, arm_from_summary, meaning, verdict
 from lanro.env import LanroEnv
 from lanro.env.policies import make_policy
 from lanro.runtime.evaluation import evaluate
 from lanro.runtime.seeds import policy_eval_seed
+from lanro.stopping import Terminated
 
 MARKER = ".lanro-demo"
 
@@ -70,6 +71,8 @@ def step(title: str, code: int) -> None:
     """Stop the demo when a stage fails or was interrupted (the command has said why)."""
     if code == EXIT_INTERRUPTED:
         raise KeyboardInterrupt
+    if code == EXIT_TERMINATED:
+        raise Terminated
     if code != 0:
         raise SystemExit(f"lanro-demo: {title} failed (exit code {code})")
 
