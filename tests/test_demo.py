@@ -37,6 +37,9 @@ def test_quick_demo_runs_every_stage_and_ends_with_a_verdict(tmp_path, capsys, h
         assert json.loads((out / "evals" / name / "summary.json").read_text())["episodes"] == 20
     assert (out / "runs" / "online-heir" / "metrics.jsonl").is_file()
     assert (out / "evals" / "curves.png").is_file() and (out / "evals" / "verdict.png").is_file()
+    record = json.loads((out / "evals" / "verdict.json").read_text())
+    assert list(record["arms"]) == ["random", "raw", "HEIR", "HIPSS"] and record["seed"] == 0
+    assert set(record["against_raw"]) == {"HEIR", "HIPSS"}
     verdict = printed[printed.index("== verdict") :]
     assert "measured on 20 episodes it was neither trained nor chosen on" in verdict
     for label in ("random", "raw", "HEIR", "HIPSS"):

@@ -76,3 +76,12 @@ def test_the_meaning_names_the_arms_whose_gain_holds_and_what_one_seed_leaves_op
     assert "90% of the episodes touch the wrong object" in text and "(HEIR) succeed far more often" in text
     assert "one training seed" in text and "--seed 1" in text
     assert "not told apart" in meaning([close], RAW, 0.9, 200)
+
+
+def test_the_verdict_record_holds_every_arm_and_each_gain_with_its_interval():
+    from lanro.demo.verdict import verdict_record
+
+    record = verdict_record([Arm("HEIR", "h", 74, 200)], RAW, CHANCE, 3)
+    assert record["seed"] == 3 and record["arms"]["raw"]["successes"] == 24
+    gain = record["against_raw"]["HEIR"]
+    assert abs(gain["difference"] - 0.25) < 1e-9 and gain["holds"] and 0.16 < gain["ci95"][0] < 0.18

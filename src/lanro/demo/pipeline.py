@@ -4,14 +4,16 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from lanro.atomic import write_file
 from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED
-from lanro.demo.verdict import Arm, arm_from_summary, meaning, verdict
+from lanro.demo.verdict import Arm, arm_from_summary, meaning, verdict, verdict_record
 from lanro.env import LanroEnv
 from lanro.env.policies import make_policy
 from lanro.runtime.evaluation import evaluate
@@ -278,7 +280,7 @@ def artefact_lines(stages: Stages, names: list[str], figures: list[Path]) -> lis
         f"  datasets     {data}/{datasets}   (lanro-data list --root {data})",
         f"  HIPSS model  {runs}/hipss",
         f"  runs         {runs}/{run_names}   (each: checkpoints/best and latest)",
-        f"  evaluations  {evals}/{summaries}",
+        f"  evaluations  {evals}/{summaries}, verdict.json",
     ]
     return lines + [f"  figure       {figure}" for figure in figures]
 
@@ -296,6 +298,8 @@ def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm
     curves = stages.compare(names)
     chance = chance_arm(budget.final_episodes, FINAL_EVAL_SEED)
     figures = [] if curves is None else [curves, verdict_figure(stages, names, [chance, *arms])]
+    record = verdict_record(arms[1:], arms[0], chance, seed)
+    write_file(stages.evals / "verdict.json", (json.dumps(record, indent=2) + "\n").encode())
     print(f"\nartefacts ({time.perf_counter() - stages.started:.0f} s):")
     print("\n".join(artefact_lines(stages, names, figures)))
     print(

@@ -111,3 +111,27 @@ def meaning(arms: list[Arm], baseline: Arm, wrong_share: float, final_episodes: 
         f"{why} This is one training seed: the intervals cover the {final_episodes} evaluation episodes, not "
         "another seed's training; rerun with --seed 1 to check (docs/results.md#the-demo has seeds 0-2)."
     )
+
+
+def verdict_record(arms: list[Arm], baseline: Arm, chance: Arm, seed: int) -> dict:
+    """The verdict as JSON-ready data: every arm's rate and interval, each arm's difference from
+    ``baseline`` with its interval and whether it holds."""
+
+    def arm_record(arm: Arm) -> dict:
+        low, high = arm.interval()
+        return {
+            "successes": arm.successes,
+            "episodes": arm.episodes,
+            "success_rate": arm.rate,
+            "ci95": [low, high],
+        }
+
+    gains = {}
+    for arm in arms:
+        low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
+        gains[arm.label] = {"difference": arm.rate - baseline.rate, "ci95": [low, high], "holds": low > 0}
+    return {
+        "seed": seed,
+        "arms": {arm.label: arm_record(arm) for arm in [chance, baseline, *arms]},
+        f"against_{baseline.label}": gains,
+    }
