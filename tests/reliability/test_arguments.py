@@ -190,7 +190,7 @@ CASES = [
         "--mode does not apply",
     ),
     ("eval-hipss-no-dataset", "eval", "--hipss {w}/hipss", "--hipss needs --dataset"),
-    ("eval-workers-local", "eval", "--policy {w}/run --workers 2", "--workers does not apply"),
+    ("eval-address-local", "eval", "--policy {w}/run --address auto", "--address does not apply"),
     ("eval-out-with-compare", "eval", "--compare {w}/run --out {o}", "--out does not apply to --compare"),
     ("data-unknown-command", "data", "frobnicate", "invalid choice: 'frobnicate'"),
     ("data-export-format", "data", "export {w}/def-small --format rlds --out {o}", "invalid choice: 'rlds'"),
