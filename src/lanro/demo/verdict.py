@@ -28,6 +28,11 @@ class Arm:
         """95 % Wilson interval of :attr:`rate`."""
         return wilson_interval(self.successes, self.episodes)
 
+    def against(self, baseline: Arm) -> tuple[float, float, float]:
+        """This arm's rate minus ``baseline``'s, and the 95 % interval of that difference (Newcombe)."""
+        low, high = difference_interval(self.successes, self.episodes, baseline.successes, baseline.episodes)
+        return self.rate - baseline.rate, low, high
+
 
 def arm_from_summary(label: str, description: str, summary: Path) -> Arm:
     """The arm measured by ``lanro-eval --policy ... --out DIR`` (its ``DIR/summary.json``)."""
@@ -44,8 +49,7 @@ def rate_text(arm: Arm) -> str:
 
 def gain_sentence(arm: Arm, baseline: Arm) -> str:
     """What the difference of ``arm`` over ``baseline`` says, given its 95 % interval."""
-    low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
-    difference = arm.rate - baseline.rate
+    difference, low, high = arm.against(baseline)
     interval = f"95 % interval {low:+.2f} to {high:+.2f}"
     if low > 0:
         return (
@@ -69,9 +73,9 @@ def verdict(arms: list[Arm], baseline: Arm, chance: Arm) -> list[str]:
     width = max(len(arm.label) for arm in [chance, baseline, *arms])
     lines = [f"  {arm.label:<{width}}  {rate_text(arm)}" for arm in (chance, baseline)]
     for arm in arms:
-        low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
+        difference, low, high = arm.against(baseline)
         lines.append(
-            f"  {arm.label:<{width}}  {rate_text(arm)}   {arm.rate - baseline.rate:+.2f} against "
+            f"  {arm.label:<{width}}  {rate_text(arm)}   {difference:+.2f} against "
             f"{baseline.label} ({low:+.2f} to {high:+.2f})"
         )
     lines.append("")
@@ -88,7 +92,7 @@ def verdict(arms: list[Arm], baseline: Arm, chance: Arm) -> list[str]:
 
 def gain_holds(arm: Arm, baseline: Arm) -> bool:
     """Whether ``arm`` beats ``baseline`` by more than the 95 % interval of the difference."""
-    return difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)[0] > 0
+    return arm.against(baseline)[1] > 0
 
 
 def meaning(arms: list[Arm], baseline: Arm, wrong_share: float, final_episodes: int) -> str:
@@ -128,8 +132,8 @@ def verdict_record(arms: list[Arm], baseline: Arm, chance: Arm, seed: int) -> di
 
     gains = {}
     for arm in arms:
-        low, high = difference_interval(arm.successes, arm.episodes, baseline.successes, baseline.episodes)
-        gains[arm.label] = {"difference": arm.rate - baseline.rate, "ci95": [low, high], "holds": low > 0}
+        difference, low, high = arm.against(baseline)
+        gains[arm.label] = {"difference": difference, "ci95": [low, high], "holds": low > 0}
     return {
         "seed": seed,
         "arms": {arm.label: arm_record(arm) for arm in [chance, baseline, *arms]},

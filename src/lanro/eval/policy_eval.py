@@ -27,22 +27,24 @@ from lanro.runtime.seeds import policy_eval_seed
 from lanro.runtime.workers import RolloutWorkers
 
 
-def ray_rollouts(
-    agent, meta: dict, env_kwargs: dict, seeds: list[int], address: str | None, workers: int | None
+def pooled_rollouts(
+    agent,
+    meta: dict,
+    env_kwargs: dict,
+    seeds: list[int],
+    backend: str,
+    address: str | None,
+    workers: int | None,
 ) -> list:
-    """Deterministic episodes of ``agent`` for ``seeds``, rolled out on Ray actors."""
+    """Deterministic episodes of ``agent`` for ``seeds``, rolled out on Ray actors (``backend`` "ray")
+    or on ``workers`` local processes, the env's instructions re-encoded into the policy's words."""
     vocabularies = (tuple(meta["vocabulary"]), Mode.parse(env_kwargs["mode"]))
-    with RayRolloutWorkers(
-        workers, env_kwargs, agent.sizes, agent.config.one_hot, address, vocabularies
-    ) as actors:
-        snapshot = PolicySnapshot.of(agent.actor, agent.normaliser)
-        return actors.run(snapshot, list(enumerate(seeds)), deterministic=True)
-
-
-def local_rollouts(agent, meta: dict, env_kwargs: dict, seeds: list[int], workers: int) -> list:
-    """Deterministic episodes of ``agent`` for ``seeds``, rolled out on ``workers`` local processes."""
-    vocabularies = (tuple(meta["vocabulary"]), Mode.parse(env_kwargs["mode"]))
-    with RolloutWorkers(workers, env_kwargs, agent.sizes, agent.config.one_hot, vocabularies) as pool:
+    shapes = (env_kwargs, agent.sizes, agent.config.one_hot)
+    if backend == "ray":
+        pool = RayRolloutWorkers(workers, *shapes, address, vocabularies)
+    else:
+        pool = RolloutWorkers(workers, *shapes, vocabularies)
+    with pool:
         snapshot = PolicySnapshot.of(agent.actor, agent.normaliser)
         return pool.run(snapshot, list(enumerate(seeds)), deterministic=True)
 
@@ -88,10 +90,8 @@ def evaluate_policy(
         mapping = VocabularyMapping(env.language.vocabulary, meta["vocabulary"], env.language.mode)
         policy = MappedPolicy(AgentPolicy(agent.actor, agent.normaliser, deterministic=True), mapping)
         seeds = [policy_eval_seed(seed, index) for index in range(episodes)]
-        if backend == "ray":
-            records = ray_rollouts(agent, meta, env_kwargs, seeds, address, workers)
-        elif workers is not None and workers > 1:
-            records = local_rollouts(agent, meta, env_kwargs, seeds, workers)
+        if backend == "ray" or (workers is not None and workers > 1):
+            records = pooled_rollouts(agent, meta, env_kwargs, seeds, backend, address, workers)
         else:
             records = [rollout(env, policy, value) for value in seeds]
         summary = EvalResult.of(records)
