@@ -72,8 +72,10 @@ def test_a_hipss_model_below_its_gate_is_left_out_and_the_verdict_says_the_rest(
 
     from lanro.demo.pipeline import QUICK, run_pipeline
 
-    # HIPSS learns from 12 episodes here: far too few to pass its gate, and no --force outside --quick
-    budget = replace(QUICK, model_episodes=12, updates=50, eval_every=50, smoke=False)
+    # HIPSS learns from 12 episodes here: far too few to pass its gate, and no --force outside --quick;
+    # the rest of the budget is as small as a verdict allows
+    small = {"episodes": 24, "updates": 20, "batch_size": 64, "eval_every": 20, "eval_episodes": 2}
+    budget = replace(QUICK, model_episodes=12, final_episodes=6, smoke=False, **small)
     arms = run_pipeline(tmp_path / "demo", budget, seed=0, workers=1)
     printed = capsys.readouterr().out
     assert [arm.label for arm in arms] == ["raw", "HEIR"]
