@@ -11,7 +11,8 @@ small files of each (``config.json``, ``metrics.jsonl``) are copied after every 
 repository. ``--report`` prints the success at fixed env-step budgets for every copied run, and for
 every variant of the grid's loop (``quarter-*``) its final policy against the grid cell of the same
 mode, method and seed in the grid's first configuration (``docs/results/quarter-entropy-3/online/``,
-target entropy -3), the difference paired by seed.
+target entropy -3), the difference paired by seed; a variant of the grid as it runs now (``grid-*``,
+target entropy 0) is paired with ``docs/results/quarter/online/`` instead.
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ RESULTS = ALL_RESULTS / "ablations"
 # the grid the ablations of its loop were run against: its first configuration, whose temperature
 # steered towards -|A| = -3 (lanro-train's online default then; 0 since, docs/results.md)
 GRID = ALL_RESULTS / "quarter-entropy-3" / "online"
+# the grid as it runs now (target entropy 0): variants named grid-* change one of its cells and are
+# paired with it
+CURRENT_GRID = ALL_RESULTS / "quarter" / "online"
+CURRENT = "grid-"
 # the base every variant changes: lanro-train's defaults when the ablations were run (50 cycles of 2
 # episodes per worker and 30 updates, the fixed share); argparse lets a variant's option win
 BASE = ["--cycles", "50", "--episodes-per-worker", "2", "--updates-per-cycle", "30"]
@@ -111,6 +116,21 @@ VARIANTS: dict[str, list[str]] = {
     # the grid's cells with the instruction gating the observation features (networks.LanguageGate): in
     # the harder modes the critic values the named and the other object alike
     "quarter-language-gate": [*QUARTER, "--language-gate"],
+    # the grid's cells as they run now (target entropy 0) with the offline study's learner: the
+    # approach relabelled, then also it and the run's own successes imitated. Under -3 the imitation
+    # collapsed the policy as the temperature fell to 0.0003; the target entropy 0 holds it up
+    "grid-strategy-final-k-50": [*QUARTER, "--strategy", "final", "--k", "50"],
+    "grid-self-imitation": [
+        *QUARTER,
+        "--strategy",
+        "final",
+        "--k",
+        "50",
+        "--bc-on",
+        "achieving",
+        "--bc-weight",
+        "10",
+    ],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
@@ -134,7 +154,7 @@ def ablation_cell(
         "--threads",
         "1",
         *BASE,
-        *([] if "--alpha" in VARIANTS[variant] else FIRST_TARGET_ENTROPY),
+        *([] if "--alpha" in VARIANTS[variant] or variant.startswith(CURRENT) else FIRST_TARGET_ENTROPY),
         *VARIANTS[variant],
     ]
 
@@ -186,20 +206,24 @@ def final_success(folder: Path) -> float | None:
     return float(json.loads(summaries[-1].read_text())["success_rate"])
 
 
-def against_grid(ablations: Path = RESULTS, grid: Path = GRID) -> str:
+def against_grid(ablations: Path = RESULTS, grid: Path = GRID, current: Path = CURRENT_GRID) -> str:
     """Markdown table of every variant of the grid's loop against the grid: per variant, mode and
     method, the final policies of the variant's seeds and of the grid's cells of the same seeds, and
-    the difference paired by seed with its 95 % t interval; then each variant over all its pairs."""
+    the difference paired by seed with its 95 % t interval; then each variant over all its pairs.
+    ``quarter-*`` variants pair with the grid's first configuration (``grid``), ``grid-*`` variants
+    with the grid as it runs now (``current``)."""
     method_of = {hindsight: method for method, hindsight in METHODS.items()}
     pairs: dict[tuple[str, str, str], dict[int, tuple[float, float]]] = {}
-    for folder in sorted(ablations.glob("*-quarter-*-s*")):
+    folders = [*ablations.glob("*-quarter-*-s*"), *ablations.glob(f"*-{CURRENT}*-s*")]
+    for folder in sorted(folders):
         head, _, seed = folder.name.rpartition("-s")
         mode, hindsight, variant = head.split("-", 2)
         method = method_of.get(hindsight)
         here = final_success(folder)
         if method is None or here is None or not seed.isdigit():
             continue
-        there = final_success(grid / f"{mode}-{method}-{seed}")
+        paired = current if variant.startswith(CURRENT) else grid
+        there = final_success(paired / f"{mode}-{method}-{seed}")
         if there is not None:
             pairs.setdefault((variant, mode, method), {})[int(seed)] = (here, there)
     lines = [

@@ -444,8 +444,13 @@ def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_
     final(ablations / "color-heir-quarter-target-entropy-0-s0", 0.2)  # no grid cell: not paired
     final(ablations / "default-heir-alpha-0.2-s0", 0.9)  # not of the grid's loop: not paired
     final(grid / "default-heir-0", 0.1)
-    table = online_ablations.against_grid(ablations, grid).splitlines()
+    # a variant of the grid as it runs now pairs with the current grid, not the first
+    current = tmp_path / "current"
+    final(ablations / "default-heir-grid-self-imitation-s0", 0.6)
+    final(current / "default-heir-0", 0.45)
+    table = online_ablations.against_grid(ablations, grid, current).splitlines()
     assert table[2:] == [
+        "| grid-self-imitation | default | HEIR | 0 | 0.60 | 0.45 | 0.15 |",
         "| quarter-target-entropy-0 | default | LCSAC | 0 | 0.50 | 0.40 | 0.10 |",
         # the gains 0.2 and 0.3: 0.25 +- 12.706 * 0.0707 / sqrt(2)
         "| quarter-target-entropy-0 | shape | HEIR | 0, 1 | 0.35 (0.00 to 0.99) | 0.10 (0.10 to 0.10) "
