@@ -134,3 +134,16 @@ def test_the_caption_names_the_seeds_the_episodes_and_how_each_band_was_drawn():
         "run's episodes)"
     )
     assert "evaluation episodes not recorded" in caption(group([curve(0, 2)]))
+
+
+def test_axis_ticks_read_in_thousands_and_millions():
+    from lanro.eval.compare import step_label
+
+    assert [step_label(v) for v in (0, 500, 2_000, 200_000, 1_000_000, 1_500_000)] == [
+        "0",
+        "500",
+        "2 k",
+        "200 k",
+        "1 M",
+        "1.5 M",
+    ]

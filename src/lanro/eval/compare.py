@@ -202,6 +202,15 @@ def pyplot() -> ModuleType:
     return plt
 
 
+def step_label(value: float, _position: object = None) -> str:
+    """An axis tick in whole units, thousands or millions: 500, 200 k, 1.5 M (not matplotlib's 1e6
+    offset, which a reader of a panel can miss)."""
+    for scale, unit in ((1_000_000, " M"), (1_000, " k")):
+        if abs(value) >= scale:
+            return f"{value / scale:g}{unit}"
+    return f"{value:g}"
+
+
 def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
     """The figure: one panel per mode (online and offline apart), one line (mean, shaded 95 % interval)
     per method, each method in one colour, marker and dash across every panel."""
@@ -240,6 +249,7 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
             )
             axis.fill_between(x, low, high, alpha=0.2, color=colour)
             axis.set_xlabel(curves[0].x_label)
+        axis.xaxis.set_major_formatter(step_label)
         axis.set_title(f"{mode} ({'online' if x_label == 'true env steps' else 'offline'})")
         axis.set_ylabel("success rate")
         axis.set_ylim(0, 1)
