@@ -55,6 +55,10 @@ PAPER_LOOP_4X_FIXED = [
 # the grid's first cells (benchmarks/paper_experiment.py --preset quarter, docs/results/quarter-entropy-3/):
 # 25 cycles, 40,000 env steps per epoch
 QUARTER = ["--cycles", "25", *PAPER_LOOP_4X_FIXED]
+# the offline study's learner: each hindsight episode's approach relabelled, then also the achieving
+# transitions cloned
+APPROACH = ["--strategy", "final", "--k", "50"]
+SELF_IMITATION = [*APPROACH, "--bc-on", "achieving", "--bc-weight", "10"]
 # each variant: the options it adds to the base
 VARIANTS: dict[str, list[str]] = {
     "base": [],
@@ -96,20 +100,10 @@ VARIANTS: dict[str, list[str]] = {
     "quarter-strategy-episode": [*QUARTER, "--strategy", "episode"],
     # every step of a hindsight episode up to its signal step relabelled (the approach to the object it
     # touched): offline, cloning those transitions grounds the words (docs/results.md, the offline study)
-    "quarter-strategy-final-k-50": [*QUARTER, "--strategy", "final", "--k", "50"],
+    "quarter-strategy-final-k-50": [*QUARTER, *APPROACH],
     # and its relabelled approaches and the run's own successes imitated (self-imitation, --bc-on
     # achieving): offline the same cloning is what turns relabelled data into a gain
-    "quarter-self-imitation": [
-        *QUARTER,
-        "--strategy",
-        "final",
-        "--k",
-        "50",
-        "--bc-on",
-        "achieving",
-        "--bc-weight",
-        "10",
-    ],
+    "quarter-self-imitation": [*QUARTER, *SELF_IMITATION],
     # the grid's cells with the temperature steered towards a higher entropy (0 instead of -|A| = -3):
     # in every mode harder than Default the tuned temperature falls to about 0.003 within 80 k env steps
     "quarter-target-entropy-0": [*QUARTER, "--target-entropy", "0"],
@@ -119,18 +113,8 @@ VARIANTS: dict[str, list[str]] = {
     # the grid's cells as they run now (target entropy 0) with the offline study's learner: the
     # approach relabelled, then also it and the run's own successes imitated. Under -3 the imitation
     # collapsed the policy as the temperature fell to 0.0003; the target entropy 0 holds it up
-    "grid-strategy-final-k-50": [*QUARTER, "--strategy", "final", "--k", "50"],
-    "grid-self-imitation": [
-        *QUARTER,
-        "--strategy",
-        "final",
-        "--k",
-        "50",
-        "--bc-on",
-        "achieving",
-        "--bc-weight",
-        "10",
-    ],
+    "grid-strategy-final-k-50": [*QUARTER, *APPROACH],
+    "grid-self-imitation": [*QUARTER, *SELF_IMITATION],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
