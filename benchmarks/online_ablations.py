@@ -112,7 +112,7 @@ VARIANTS: dict[str, list[str]] = {
     "quarter-language-gate": [*QUARTER, "--language-gate"],
     # the grid's cells as they run now (target entropy 0) with the offline study's learner: the
     # approach relabelled, then also it and the run's own successes imitated. Under -3 the imitation
-    # collapsed the policy as the temperature fell to 0.0003; the target entropy 0 holds it up
+    # collapsed the policy as the temperature fell to 0.0003; under 0 both still hurt (docs/results.md)
     "grid-strategy-final-k-50": [*QUARTER, *APPROACH],
     "grid-self-imitation": [*QUARTER, *SELF_IMITATION],
 }
