@@ -133,7 +133,7 @@ def verdict_record(arms: list[Arm], baseline: Arm, chance: Arm, seed: int) -> di
     gains = {}
     for arm in arms:
         difference, low, high = arm.against(baseline)
-        gains[arm.label] = {"difference": difference, "ci95": [low, high], "holds": low > 0}
+        gains[arm.label] = {"difference": difference, "ci95": [low, high], "holds": gain_holds(arm, baseline)}
     return {
         "seed": seed,
         "arms": {arm.label: arm_record(arm) for arm in [chance, baseline, *arms]},
