@@ -64,6 +64,55 @@ def online_against(folder: Path, baseline: Path) -> str:
     return "\n".join(lines)
 
 
+ONLINE_PAIRS = (("HEIR", "LCSAC"), ("HIPSS", "LCSAC"), ("HIPSS", "HEIR"))
+
+
+def online_gains(folder: Path) -> str:
+    """Markdown table of the online methods against each other per mode, paired by seed (a seed's runs
+    share their first episodes and networks, so the difference is what the method did): each seed's
+    difference of final policies, then their mean with its 95 % Student-t interval. Only final
+    evaluations of as many episodes are paired; empty when no mode has a pair."""
+    finals: dict[tuple[str, str], dict[int, tuple[float, int]]] = {}
+    for summary_path in sorted(folder.glob("*/eval-final-*.json")):
+        config = json.loads((summary_path.parent / "config.json").read_text())
+        method = METHOD_NAMES.get(config["hindsight"], config["hindsight"])
+        summary = json.loads(summary_path.read_text())
+        finals.setdefault((config["mode"], method), {})[config["seed"]] = (
+            summary["success_rate"],
+            summary["episodes"],
+        )
+    lines = [
+        "| mode | difference | seeds | per seed | mean (95 % interval over seeds) |",
+        "|---|---|---|---|---|",
+    ]
+    rows = 0
+    for mode in MODES:
+        for first, second in ONLINE_PAIRS:
+            ones, others = finals.get((mode, first), {}), finals.get((mode, second), {})
+            seeds = [seed for seed in sorted(ones) if seed in others and ones[seed][1] == others[seed][1]]
+            if not seeds:
+                continue
+            changes = [ones[seed][0] - others[seed][0] for seed in seeds]
+            per_seed = ", ".join(
+                f"s{seed} {change:+.3f}" for seed, change in zip(seeds, changes, strict=True)
+            )
+            lines.append(
+                f"| {mode} | {first} - {second} | {len(seeds)} | {per_seed} | {signed_interval(changes)} |"
+            )
+            rows += 1
+    return "\n".join(lines) if rows else ""
+
+
+def signed_interval(values: list[float]) -> str:
+    """'+mean (low to high)' to three decimals: a difference's mean and its 95 % Student-t interval; the
+    value alone for one."""
+    mean = sum(values) / len(values)
+    if len(values) == 1:
+        return f"{mean:+.3f}"
+    half = float(t_half_width_95(np.array(values)))
+    return f"{mean:+.3f} ({mean - half:+.3f} to {mean + half:+.3f})"
+
+
 def mean_interval(values: list[float], rate: bool = False) -> str:
     """'mean (low to high)': the mean and its 95 % Student-t interval, kept within 0 and 1 for a
     success ``rate`` (a difference of rates is not); the value alone for one, '-' for none."""

@@ -43,6 +43,7 @@ from grid_tables import (
     offline_gains,
     offline_stopping,
     online_against,
+    online_gains,
     report,
 )
 from lanro.agent.lcsac import BC_ON
@@ -306,6 +307,10 @@ def main() -> None:
             if kind == "online" and list((args.results / kind).glob("*/eval-final-*.json")):
                 print("\n## online: the final policies\n")
                 print(final_table(args.results / kind))
+                gains = online_gains(args.results / kind)
+                if gains:
+                    print("\n## online: the methods against each other (final policies, paired by seed)\n")
+                    print(gains)
                 against = online_against(args.results / kind, args.against / kind) if args.against else ""
                 if against:
                     print(f"\n## online: against {args.against} (final policies, paired by cell)\n")

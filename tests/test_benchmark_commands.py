@@ -483,6 +483,30 @@ def test_two_configurations_of_the_online_grid_are_paired_cell_by_cell(tmp_path)
     assert grid_tables.online_against(new, tmp_path / "none") == ""
 
 
+def test_the_online_methods_are_paired_by_seed_within_a_mode(tmp_path):
+    def final(name: str, mode: str, hindsight: str, seed: int, success: float, episodes: int = 200) -> None:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "config.json").write_text(json.dumps({"mode": mode, "hindsight": hindsight, "seed": seed}))
+        summary = {"success_rate": success, "episodes": episodes}
+        (folder / f"eval-final-{episodes}.json").write_text(json.dumps(summary))
+
+    for seed, (lcsac, hipss) in enumerate([(0.335, 0.345), (0.21, 0.25), (0.315, 0.37)]):
+        final(f"colorshape-lcsac-{seed}", "colorshape", "none", seed, lcsac)
+        final(f"colorshape-hipss-{seed}", "colorshape", "hipss", seed, hipss)
+    final("colorshape-heir-0", "colorshape", "heir", 0, 0.15)
+    final("colorshape-heir-1", "colorshape", "heir", 1, 0.09, episodes=400)  # another evaluation: not paired
+    final("default-heir-0", "default", "heir", 0, 0.8)  # no other method in its mode: no row
+    table = grid_tables.online_gains(tmp_path).splitlines()
+    assert table[2:] == [
+        "| colorshape | HEIR - LCSAC | 1 | s0 -0.185 | -0.185 |",
+        # 0.035 +- 4.303 * 0.0229 / sqrt(3)
+        "| colorshape | HIPSS - LCSAC | 3 | s0 +0.010, s1 +0.040, s2 +0.055 | +0.035 (-0.022 to +0.092) |",
+        "| colorshape | HIPSS - HEIR | 1 | s0 +0.195 | +0.195 |",
+    ]
+    assert grid_tables.online_gains(tmp_path / "none") == ""
+
+
 def written_before_the_ensemble(config: dict) -> dict:
     """``config`` as a run wrote it before the critic ensemble, the language gate and the target
     entropy were settings (two critics as ``twin_critics``)."""
