@@ -115,6 +115,11 @@ VARIANTS: dict[str, list[str]] = {
     # collapsed the policy as the temperature fell to 0.0003; under 0 both still hurt (docs/results.md)
     "grid-strategy-final-k-50": [*QUARTER, *APPROACH],
     "grid-self-imitation": [*QUARTER, *SELF_IMITATION],
+    # the grid's cells with a sixth of the relabelled share: in ColorShape HEIR's expert labels about a
+    # quarter of the episodes HIPSS's model does (1,242-1,424 against 5,580-5,840 by 1 M env steps), so
+    # at 0.25 each of its relabelled transitions is drawn about four times as often; 0.06 gives them
+    # HIPSS's rate of draws, a test of whether that repetition holds HEIR's critic flat
+    "grid-relabel-ratio-0.06": [*QUARTER, "--relabel-ratio", "0.06"],
 }
 BUDGETS = (50_000, 100_000, 200_000, 400_000)
 
