@@ -245,17 +245,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--mode", default="default")
-    parser.add_argument("--hindsight", default="heir")
-    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=["base"])
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--mode", choices=MODES, default="default", help="the environment's mode")
+    parser.add_argument(
+        "--hindsight",
+        choices=sorted({*METHODS.values(), "heir+hipss"}),
+        default="heir",
+        help="lanro-train --hindsight of every run",
+    )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=list(VARIANTS),
+        default=["base"],
+        metavar="VARIANT",
+        help="the variants to run, one after another (the VARIANTS table of this script): "
+        + ", ".join(VARIANTS),
+    )
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="the seeds of each variant")
     parser.add_argument(
         "--epochs",
         type=int,
         default=10,
         help="epochs (10,000 env steps each by default; 80,000 in the paper loop)",
     )
-    parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--eval-episodes", type=int, default=50, help="evaluation episodes after every epoch")
     parser.add_argument(
         "--final-episodes",
         type=int,
@@ -263,7 +276,9 @@ def main() -> None:
         help="evaluate every finished run's final policy on this many episodes (0: not), kept beside its "
         "metrics as eval-final-N.json",
     )
-    parser.add_argument("--out", type=Path, default=Path("ablation-runs"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("ablation-runs"), help="the scratch folder of the runs (resumable)"
+    )
     parser.add_argument("--report", action="store_true", help="only print the report of the copied runs")
     args = parser.parse_args()
     if not args.report:
