@@ -146,7 +146,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    parser.add_argument(
+        "--modes",
+        nargs="+",
+        choices=MODES,
+        default=list(MODES),
+        help="the environment's modes (default all four)",
+    )
     parser.add_argument(
         "--methods",
         nargs="+",
@@ -154,7 +160,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=list(METHODS),
         help="online: the learners; offline: the datasets (lcsac: the raw one)",
     )
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="the seeds of every cell")
     parser.add_argument(
         "--budget",
         type=int,
@@ -162,10 +168,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "the paper's per mode)",
     )
     parser.add_argument("--cycles", type=int, default=50, help="cycles per epoch")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="online: rollout workers per cell")
     parser.add_argument("--episodes-per-worker", type=int, default=2, help="per worker per cycle")
-    parser.add_argument("--updates-per-cycle", type=int, default=30)
-    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument(
+        "--updates-per-cycle", type=int, default=30, help="online: gradient updates after every cycle"
+    )
+    parser.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=20,
+        help="evaluation episodes after every online epoch and each of the three offline evaluations",
+    )
     parser.add_argument(
         "--episodes",
         type=int,
@@ -254,9 +267,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "(lanro-train's checkpoints/best, chosen among the cell's three evaluations) on this many fresh "
         "episodes each, kept as eval-final-N.json and eval-best-N.json (0: not)",
     )
-    parser.add_argument("--skip-online", action="store_true")
-    parser.add_argument("--skip-offline", action="store_true")
-    parser.add_argument("--out", type=Path, default=Path("paper-runs"))
+    parser.add_argument("--skip-online", action="store_true", help="run only the offline study")
+    parser.add_argument("--skip-offline", action="store_true", help="run only the online cells")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("paper-runs"),
+        help="the scratch folder of the runs and datasets (resumable)",
+    )
     parser.add_argument(
         "--results",
         type=Path,
