@@ -13,15 +13,22 @@ from lanro.eval.compare import METHOD_NAMES, group, load_curve, markdown_table, 
 from results_files import kept
 
 
-def final_table(folder: Path) -> str:
-    """Markdown: the final policies' success per mode and method, the mean over seeds with its 95 %
-    interval (Student's t), and each seed's own (Wilson, over its evaluation episodes)."""
+def online_finals(folder: Path) -> dict[tuple[str, str], list[tuple[int, dict]]]:
+    """(mode, method) -> (seed, final evaluation summary) of every online cell in ``folder`` that has
+    one (``eval-final-N.json``)."""
     cells: dict[tuple[str, str], list[tuple[int, dict]]] = {}
     for summary_path in sorted(folder.glob("*/eval-final-*.json")):
         config = json.loads((summary_path.parent / "config.json").read_text())
         method = METHOD_NAMES.get(config["hindsight"], config["hindsight"])
         summary = json.loads(summary_path.read_text())
         cells.setdefault((config["mode"], method), []).append((config["seed"], summary))
+    return cells
+
+
+def final_table(folder: Path) -> str:
+    """Markdown: the final policies' success per mode and method, the mean over seeds with its 95 %
+    interval (Student's t), and each seed's own (Wilson, over its evaluation episodes)."""
+    cells = online_finals(folder)
     lines = [
         "| mode | method | seeds | final policy: mean (95 % interval over seeds) | per seed (Wilson 95 %) |",
         "|---|---|---|---|---|",
@@ -72,20 +79,14 @@ def online_gains(folder: Path) -> str:
     share their first episodes and networks, so the difference is what the method did): each seed's
     difference of final policies, then their mean with its 95 % Student-t interval. Only final
     evaluations of as many episodes are paired; empty when no mode has a pair."""
-    finals: dict[tuple[str, str], dict[int, tuple[float, int]]] = {}
-    for summary_path in sorted(folder.glob("*/eval-final-*.json")):
-        config = json.loads((summary_path.parent / "config.json").read_text())
-        method = METHOD_NAMES.get(config["hindsight"], config["hindsight"])
-        summary = json.loads(summary_path.read_text())
-        finals.setdefault((config["mode"], method), {})[config["seed"]] = (
-            summary["success_rate"],
-            summary["episodes"],
-        )
+    finals = {
+        cell: {seed: (summary["success_rate"], summary["episodes"]) for seed, summary in runs}
+        for cell, runs in online_finals(folder).items()
+    }
     lines = [
         "| mode | difference | seeds | per seed | mean (95 % interval over seeds) |",
         "|---|---|---|---|---|",
     ]
-    rows = 0
     for mode in MODES:
         for first, second in ONLINE_PAIRS:
             ones, others = finals.get((mode, first), {}), finals.get((mode, second), {})
@@ -96,36 +97,26 @@ def online_gains(folder: Path) -> str:
             per_seed = ", ".join(
                 f"s{seed} {change:+.3f}" for seed, change in zip(seeds, changes, strict=True)
             )
-            lines.append(
-                f"| {mode} | {first} - {second} | {len(seeds)} | {per_seed} | {signed_interval(changes)} |"
-            )
-            rows += 1
-    return "\n".join(lines) if rows else ""
+            interval = mean_interval(changes, signed=True)
+            lines.append(f"| {mode} | {first} - {second} | {len(seeds)} | {per_seed} | {interval} |")
+    return "\n".join(lines) if len(lines) > 2 else ""
 
 
-def signed_interval(values: list[float]) -> str:
-    """'+mean (low to high)' to three decimals: a difference's mean and its 95 % Student-t interval; the
-    value alone for one."""
-    mean = sum(values) / len(values)
-    if len(values) == 1:
-        return f"{mean:+.3f}"
-    half = float(t_half_width_95(np.array(values)))
-    return f"{mean:+.3f} ({mean - half:+.3f} to {mean + half:+.3f})"
-
-
-def mean_interval(values: list[float], rate: bool = False) -> str:
+def mean_interval(values: list[float], rate: bool = False, signed: bool = False) -> str:
     """'mean (low to high)': the mean and its 95 % Student-t interval, kept within 0 and 1 for a
-    success ``rate`` (a difference of rates is not); the value alone for one, '-' for none."""
+    success ``rate`` (a difference of rates is not); ``signed``: to three decimals with their signs,
+    for differences; the value alone for one, '-' for none."""
     if not values:
         return "-"
+    number = "{:+.3f}" if signed else "{:.2f}"
     mean = sum(values) / len(values)
     if len(values) == 1:
-        return f"{mean:.2f}"
+        return number.format(mean)
     half = float(t_half_width_95(np.array(values)))
     low, high = mean - half, mean + half
     if rate:
         low, high = max(0.0, low), min(1.0, high)
-    return f"{mean:.2f} ({low:.2f} to {high:.2f})"
+    return f"{number.format(mean)} ({number.format(low)} to {number.format(high)})"
 
 
 def offline_finals(folder: Path, which: str | None = None) -> dict[tuple[str, int, str], dict[int, float]]:
