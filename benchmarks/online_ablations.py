@@ -26,6 +26,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from grid_cells import METHODS, MODES, final_evaluation, run_cell
 from grid_tables import mean_interval
+from lanro.train.online import HINDSIGHT_MODES
 from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 
@@ -248,7 +249,7 @@ def main() -> None:
     parser.add_argument("--mode", choices=MODES, default="default", help="the environment's mode")
     parser.add_argument(
         "--hindsight",
-        choices=sorted({*METHODS.values(), "heir+hipss"}),
+        choices=HINDSIGHT_MODES,
         default="heir",
         help="lanro-train --hindsight of every run",
     )

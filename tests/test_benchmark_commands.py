@@ -430,11 +430,16 @@ def test_a_lender_dataset_without_its_model_is_named_with_the_fix(noisy_default,
     assert sorted(p.name for p in (tmp_path / "data").iterdir()) == sorted(names)  # nothing written
 
 
-def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_path):
-    def final(folder: Path, success: float) -> None:
-        folder.mkdir(parents=True)
-        (folder / "eval-final-200.json").write_text(json.dumps({"success_rate": success, "episodes": 200}))
+def final(folder: Path, success: float, episodes: int = 200, config: dict | None = None) -> None:
+    """A kept online cell in ``folder`` with only its final evaluation (and ``config``, if given)."""
+    folder.mkdir(parents=True)
+    if config is not None:
+        (folder / "config.json").write_text(json.dumps(config))
+    summary = {"success_rate": success, "episodes": episodes}
+    (folder / f"eval-final-{episodes}.json").write_text(json.dumps(summary))
 
+
+def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_path):
     ablations, grid = tmp_path / "ablations", tmp_path / "grid"
     for seed, (here, there) in enumerate([(0.3, 0.1), (0.4, 0.1)]):
         final(ablations / f"shape-heir-quarter-target-entropy-0-s{seed}", here)
@@ -461,11 +466,6 @@ def test_a_variant_of_the_grids_loop_is_paired_by_seed_with_the_grids_cells(tmp_
 
 
 def test_two_configurations_of_the_online_grid_are_paired_cell_by_cell(tmp_path):
-    def final(folder: Path, success: float, episodes: int = 200) -> None:
-        folder.mkdir(parents=True)
-        summary = {"success_rate": success, "episodes": episodes}
-        (folder / f"eval-final-{episodes}.json").write_text(json.dumps(summary))
-
     new, old = tmp_path / "new", tmp_path / "old"
     for name, (here, there) in {"default-heir-0": (0.5, 0.4), "default-heir-1": (0.35, 0.4)}.items():
         final(new / name, here)
@@ -484,19 +484,15 @@ def test_two_configurations_of_the_online_grid_are_paired_cell_by_cell(tmp_path)
 
 
 def test_the_online_methods_are_paired_by_seed_within_a_mode(tmp_path):
-    def final(name: str, mode: str, hindsight: str, seed: int, success: float, episodes: int = 200) -> None:
-        folder = tmp_path / name
-        folder.mkdir()
-        (folder / "config.json").write_text(json.dumps({"mode": mode, "hindsight": hindsight, "seed": seed}))
-        summary = {"success_rate": success, "episodes": episodes}
-        (folder / f"eval-final-{episodes}.json").write_text(json.dumps(summary))
+    def cell(name: str, mode: str, hindsight: str, seed: int, success: float, episodes: int = 200) -> None:
+        final(tmp_path / name, success, episodes, {"mode": mode, "hindsight": hindsight, "seed": seed})
 
     for seed, (lcsac, hipss) in enumerate([(0.335, 0.345), (0.21, 0.25), (0.315, 0.37)]):
-        final(f"colorshape-lcsac-{seed}", "colorshape", "none", seed, lcsac)
-        final(f"colorshape-hipss-{seed}", "colorshape", "hipss", seed, hipss)
-    final("colorshape-heir-0", "colorshape", "heir", 0, 0.15)
-    final("colorshape-heir-1", "colorshape", "heir", 1, 0.09, episodes=400)  # another evaluation: not paired
-    final("default-heir-0", "default", "heir", 0, 0.8)  # no other method in its mode: no row
+        cell(f"colorshape-lcsac-{seed}", "colorshape", "none", seed, lcsac)
+        cell(f"colorshape-hipss-{seed}", "colorshape", "hipss", seed, hipss)
+    cell("colorshape-heir-0", "colorshape", "heir", 0, 0.15)
+    cell("colorshape-heir-1", "colorshape", "heir", 1, 0.09, episodes=400)  # another evaluation: not paired
+    cell("default-heir-0", "default", "heir", 0, 0.8)  # no other method in its mode: no row
     table = grid_tables.online_gains(tmp_path).splitlines()
     assert table[2:] == [
         "| colorshape | HEIR - LCSAC | 1 | s0 -0.185 | -0.185 |",
