@@ -19,10 +19,12 @@ def test_options_of_the_other_kind_of_run_are_refused(capsys):
     assert "--quick does not apply to --expert" in capsys.readouterr().err
 
 
-def test_demo_refuses_a_foreign_directory(tmp_path):
+def test_demo_refuses_a_foreign_directory(tmp_path, capsys):
     (tmp_path / "mine.txt").write_text("keep")
-    with pytest.raises(SystemExit, match="was not made by lanro-demo"):
-        main(["--out", str(tmp_path)])
+    assert main(["--out", str(tmp_path)]) == 1
+    assert "already exists: choose another --out or pass --overwrite" in capsys.readouterr().err
+    assert main(["--out", str(tmp_path), "--overwrite"]) == 1
+    assert "is not a demo (no .lanro-demo)" in capsys.readouterr().err
     assert (tmp_path / "mine.txt").read_text() == "keep"
 
 
@@ -47,14 +49,21 @@ def test_quick_demo_runs_every_stage_and_ends_with_a_verdict(tmp_path, capsys, h
     assert "--quick is a smoke run" in verdict and "next:" in verdict
 
 
-def test_a_rerun_replaces_only_the_demos_own_output(tmp_path):
+def test_a_rerun_replaces_only_the_demos_own_output(tmp_path, capsys):
     from lanro.demo.pipeline import fresh_directory
 
     out = tmp_path / "demo"
-    fresh_directory(out)
-    (out / "old.txt").write_text("an earlier demo's")
-    fresh_directory(out)
-    assert not (out / "old.txt").exists() and (out / ".lanro-demo").is_file()
+    fresh_directory(out, overwrite=False)
+    (out / "data").mkdir()
+    (out / "data" / "old.txt").write_text("an earlier demo's")
+    assert main(["--out", str(out), "--seed", "1"]) == 1  # an earlier demo: only with --overwrite
+    assert f"{out} already exists" in capsys.readouterr().err
+    fresh_directory(out, overwrite=True)
+    assert not (out / "data").exists() and (out / ".lanro-demo").is_file()
+    (out / "notes.md").write_text("mine")  # a file of the user's inside: never deleted
+    assert main(["--out", str(out), "--overwrite"]) == 1
+    assert "holds files the toolkit did not write (notes.md)" in capsys.readouterr().err
+    assert (out / "notes.md").read_text() == "mine"
 
 
 @pytest.mark.slow

@@ -18,6 +18,7 @@ FOUNDATION = (
     "lanro",
     "version",
     "atomic",
+    "ownership",
     "locking",
     "file_hashes",
     "commands",

@@ -1,10 +1,9 @@
-"""Atomic directory writes and the rules for replacing what a user has.
+"""Atomic writes of files and directories.
 
 A directory is built in a hidden temporary sibling (``.NAME.writing-*``) and renamed into place, so a
 reader (or a crash) never sees a half-written directory, and an existing one is replaced only once the
-new one is complete. Only directories the toolkit itself wrote (of the expected kind) are ever
-replaced, and only when the user asked for it; an empty directory counts as nothing to lose.
-Leftovers of killed writers are cleaned by the next writer of the same target (under its lock, see
+new one is complete (what may be replaced at all is :mod:`lanro.ownership`'s rule). Leftovers of
+killed writers are cleaned by the next writer of the same target (under its lock, see
 :mod:`lanro.locking`): temporary directories are removed, and a directory caught half-way through a
 replacement is restored.
 """
@@ -20,58 +19,14 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from lanro.ownership import ReplaceRefused
+
 WRITING, REPLACED = "writing", "replaced"
-
-# What marks a directory of each kind the toolkit writes: the first file defines the kind (enough to
-# allow replacing it with --overwrite); all of them together tell it apart from a user's folder that
-# happens to hold such a file (outputs are never written inside one).
-MARKERS = {
-    "dataset": ("meta/lanro.json",),
-    "run": ("config.json", "metrics.jsonl"),
-    "HIPSS model": ("hipss.json",),
-    "policy checkpoint": ("agent.json",),
-}
-
-
-class ReplaceRefused(Exception):
-    """``--overwrite`` would replace something the toolkit did not write."""
 
 
 def temporary_sibling(target: Path, kind: str = WRITING) -> Path:
     """A fresh hidden name next to ``target`` (same filesystem, so renames are atomic)."""
     return target.parent / f".{target.name}.{kind}-{uuid.uuid4().hex[:8]}"
-
-
-def check_replaceable(target: Path, kind: str, option: str = "--overwrite") -> None:
-    """Refuse (``ReplaceRefused``) to replace ``target`` unless it is absent, an empty directory, or a
-    directory of ``kind`` written by the toolkit."""
-    if not target.exists() and not target.is_symlink():
-        return
-    if target.is_symlink() or not target.is_dir():
-        raise ReplaceRefused(
-            f"{target} is a file, not a {kind} directory: {option} replaces only a {kind} the toolkit "
-            "wrote; remove it yourself or choose another path"
-        )
-    if not any(target.iterdir()):
-        return
-    defining = MARKERS[kind][0]
-    if not (target / defining).is_file():
-        raise ReplaceRefused(
-            f"{target} is not a {kind} (no {defining}): {option} replaces only a {kind} the toolkit "
-            "wrote, never other files; remove it yourself or choose another path"
-        )
-
-
-def check_separate(output: Path, inputs: list[Path], option: str = "--out") -> None:
-    """Refuse (``ReplaceRefused``) an output that is, holds or lies inside one of the inputs."""
-    out = output.resolve()
-    for source in inputs:
-        source = source.resolve()
-        if out == source or source in out.parents or out in source.parents:
-            raise ReplaceRefused(
-                f"{option} {output} {'is' if out == source else 'overlaps'} the input {source}: "
-                "outputs are always new directories, choose another path"
-            )
 
 
 @contextmanager
@@ -101,19 +56,6 @@ def signals_deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # what the mask held goes to the handlers
         for signum in dict.fromkeys(noted):
             signal.raise_signal(signum)
-
-
-def check_own_place(output: Path, option: str = "--out", into: bool = False) -> None:
-    """Refuse (``ReplaceRefused``) an output inside a dataset, run or model directory: its files
-    belong to it, and a new one among them would damage it. ``into``: the command writes files into
-    ``output`` itself (an export root, an evaluation directory), so it may not be one either."""
-    resolved = output.resolve()
-    for folder in (resolved, *resolved.parents) if into else resolved.parents:
-        for kind, markers in MARKERS.items():
-            if all((folder / marker).is_file() for marker in markers):
-                raise ReplaceRefused(
-                    f"{option} {output} lies inside the {kind} {folder}: write it to a directory of its own"
-                )
 
 
 def replace_directory(tmp: Path, target: Path) -> None:
@@ -157,6 +99,21 @@ def write_file(path: Path, data: bytes) -> None:
         handle.write(data)
         handle.flush()
         os.fsync(handle.fileno())
+
+
+def replace_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to a hidden sibling of ``path``, flush it to disk, then rename it over ``path``: a
+    reader (or a crash) sees the old file or the new one, never a part; a failed write (a full disk)
+    leaves nothing of it. ``path`` must be absent or a regular file."""
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise ReplaceRefused(f"{path} is not a regular file: only files are replaced; choose another path")
+    tmp = path.parent / f".{path.name}.{WRITING}-{uuid.uuid4().hex[:8]}"
+    try:
+        write_file(tmp, data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_directory(target: str | Path, write: Callable[[Path], None]) -> Path:

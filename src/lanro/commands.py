@@ -17,8 +17,8 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 
-from lanro.atomic import ReplaceRefused
 from lanro.locking import Busy
+from lanro.ownership import ReplaceRefused
 from lanro.stopping import Terminated, forget_unhandled_interrupt, stop_on_signals
 
 EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 3, 130, 143
@@ -58,7 +58,18 @@ class LanroArgumentParser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs) -> None:
         kwargs["formatter_class"] = HelpFormatter
+        kwargs.setdefault("allow_abbrev", False)  # --mode must never be read as --model
         super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):  # noqa: D102 - argparse's hook
+        parsed, extras = super().parse_known_args(args, namespace)
+        for action in self._actions:
+            value = getattr(parsed, action.dest, None) if action.option_strings else None
+            values = value if isinstance(value, list) else [value]
+            if value is not action.default and any(isinstance(v, str) and not v.strip() for v in values):
+                what = (action.metavar or action.dest).lower().replace("_", " ")
+                self.error(f"argument {action.option_strings[0]}: an empty value: give a {what}")
+        return parsed, extras
 
     def error(self, message: str) -> None:  # noqa: D102 - argparse's hook
         message = re.sub(r"argument (--[\w-]+)(?:/--[\w-]+)+:", r"argument \1:", message)  # one name
@@ -97,6 +108,9 @@ def int_in(low: int, high: int) -> Callable[[str], int]:
     return parse
 
 
+FLOAT32_MAX = 3.4028234663852886e38
+
+
 def float_in(
     low: float | None = None,
     high: float | None = None,
@@ -115,6 +129,11 @@ def float_in(
             raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{text} is not a finite number: use one in {span}")
+        if abs(value) > FLOAT32_MAX:  # datasets, networks and metrics hold numbers as float32
+            within = "" if low is None and high is None else f"; use one in {span}"
+            raise argparse.ArgumentTypeError(
+                f"{text} does not fit a 32-bit float (at most {FLOAT32_MAX:.3g} in size){within}"
+            )
         too_low = low is not None and (value <= low if low_open else value < low)
         too_high = high is not None and (value >= high if high_open else value > high)
         if too_low or too_high:
@@ -125,8 +144,9 @@ def float_in(
     return parse
 
 
+SEED_MAX = 2**31 - 1  # the range every library a seed reaches accepts (numpy, torch, the simulator)
 probability = float_in(0.0, 1.0)
-seed_value = int_at_least(0)
+seed_value = int_in(0, SEED_MAX)
 positive_int = int_at_least(1)
 finite_float = float_in()
 positive_float = float_in(0.0, low_open=True)
@@ -175,6 +195,17 @@ OS_FIXES = {
 }
 
 
+def _file_on_the_way(path: str) -> bool:
+    """Whether ``path`` or one of its parents is an existing file (where a directory was to be made)."""
+    import os.path
+
+    while path and path != os.path.dirname(path):
+        if os.path.lexists(path) and not os.path.isdir(path):
+            return True
+        path = os.path.dirname(path)
+    return False
+
+
 def describe_os_error(error: OSError) -> str:
     """One line naming the path of an operating-system error, what happened and the fix."""
     where = error.filename if error.filename is not None else None
@@ -182,6 +213,8 @@ def describe_os_error(error: OSError) -> str:
         where = f"{error.filename} -> {error.filename2}"
     reason = error.strerror or str(error) or type(error).__name__
     fix = OS_FIXES.get(error.errno or 0, "check the path and rerun")
+    if error.errno == errno.EEXIST and error.filename is not None and _file_on_the_way(str(error.filename)):
+        reason, fix = "a parent of the path is a file, not a directory", "choose another location"
     if where is None:
         return f"{reason}: {fix}"
     return f"{where}: {reason}: {fix}"

@@ -44,7 +44,10 @@ def exclusive(target: str | Path, what: str = "it", shown: str | Path | None = N
 
 def _acquire(path: Path, target: Path, what: str) -> int:
     for _ in range(100):
-        handle = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            handle = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as error:  # name the user's folder, not the lock file inside it
+            raise OSError(error.errno, error.strerror, str(target.parent)) from None
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -21,10 +21,11 @@ def trained_run(noisy_default, tmp_path_factory):
 
 
 def test_report_and_summary(trained_run, tmp_path, capsys):
-    assert main(["--policy", str(trained_run), "--episodes", "6", "--out", str(tmp_path)]) == 0
+    first = tmp_path / "first"
+    assert main(["--policy", str(trained_run), "--episodes", "6", "--out", str(first)]) == 0
     table = capsys.readouterr().out
     assert "success at the last step" in table and "per colour" in table
-    report = json.loads((tmp_path / "summary.json").read_text())
+    report = json.loads((first / "summary.json").read_text())
     assert report["episodes"] == 6 and report["mode"] == "default"
     low, high = report["success_ci95"]
     assert 0.0 <= low <= report["success_rate"] <= high <= 1.0

@@ -177,7 +177,7 @@ def test_damaged_run_state_is_one_line(work, capsys):
     (work / "run" / "config.json").write_text("[1, 2")
     refused(capsys, train, ["--resume", work / "run"], 1, "config.json is damaged")
     (work / "run" / "config.json").write_text('{"trainer": "online", "mode": 3}')
-    refused(capsys, train, ["--resume", work / "run"], 1, "config.json is damaged")
+    refused(capsys, train, ["--resume", work / "run"], 1, "config.json was edited after the checkpoint")
 
 
 CHECKPOINT_DIRECTORIES = [

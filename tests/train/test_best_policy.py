@@ -71,10 +71,7 @@ def test_a_resumed_run_keeps_the_same_best_policy_as_a_straight_one(noisy_defaul
     first = [*options]
     first[1] = "30"  # --steps 30, then resumed to 60
     assert train(["--offline", "--dataset", str(noisy_default), *first, "--out", str(split)]) == 0
-    config = json.loads((split / "config.json").read_text())
-    config["steps"] = 60
-    (split / "config.json").write_text(json.dumps(config))
-    assert train(["--resume", str(split)]) == 0
+    assert train(["--resume", str(split), "--steps", "60"]) == 0  # extended as a user would
     records = [RunDirectory(run).best_record() for run in (straight, split)]
     assert records[0] == records[1]  # the same evaluation, and the same files (their hashes)
 

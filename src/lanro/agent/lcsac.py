@@ -64,6 +64,11 @@ class SacConfig:
             raise ValueError(f"critics must be at least 1, got {self.critics}")
         if self.target_critics < 1:
             raise ValueError(f"target_critics must be at least 1, got {self.target_critics}")
+        if self.target_critics > self.critics:
+            raise ValueError(
+                f"target_critics {self.target_critics} is more than the {self.critics} critics: the target "
+                "takes its minimum over some of the critics, so use at most as many"
+            )
         if self.alpha is not None and self.target_entropy is not None:
             raise ValueError("a target entropy steers the auto-tuned temperature: drop it or --alpha")
 
@@ -85,6 +90,8 @@ class SacConfig:
         if "twin_critics" in payload:
             twin = payload.pop("twin_critics")
             payload.setdefault("critics", 2 if twin else 1)
+        if "critics" in payload and "target_critics" in payload:  # runs written before the check
+            payload["target_critics"] = min(payload["target_critics"], payload["critics"])  # what was used
         return cls(**payload)
 
 

@@ -6,8 +6,7 @@ import argparse
 from pathlib import Path
 
 from lanro.agent.checkpoint import AgentCheckpointError
-from lanro.atomic import check_own_place, check_separate
-from lanro.collect.collector import collect, partial_dir
+from lanro.collect.collector import STATE_FILE, collect, partial_dir
 from lanro.collect.config import CHECKPOINT_POLICY, CollectConfig
 from lanro.commands import (
     LanroArgumentParser,
@@ -26,6 +25,7 @@ from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
 from lanro.env.reach import MAX_OBJECTS
+from lanro.ownership import check_own_place, check_separate
 from lanro.progress import progress_bar
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunError
@@ -175,6 +175,8 @@ def what_is_kept(out: str) -> str:
     work = partial_dir(Path(out))
     if any((work / "shards").glob("*.npz")):
         return f"the shards saved so far are kept: rerun the same command with --resume to finish {out}"
+    if (work / STATE_FILE).is_file():  # a resume stopped before its first shard keeps what it resumes
+        return f"no episode was saved yet: rerun the same command with --resume to collect {out}"
     return f"nothing was written to {out}: rerun the command"
 
 

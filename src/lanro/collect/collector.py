@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lanro import locking
+from lanro.atomic import replace_file
 from lanro.collect.config import CollectConfig
 from lanro.collect.episodes import EpisodeSource, Progress, check_shard, run_shard
 from lanro.collect.ray_backend import run_shards_ray
@@ -196,8 +197,10 @@ def _saved_state(state_file: Path) -> dict:
 def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> tuple[Path, int]:
     """Check ``out`` and the interrupted-run directory; return (shard directory, shard size).
 
-    Call while holding the lock of the shard directory. An interrupted run that saved no shard yet is
-    nothing to keep: it is started over without asking.
+    Call while holding the lock of the shard directory. Without ``resume``, an interrupted run that
+    saved no shard yet is nothing to keep: it is started over without asking. With ``resume``, a
+    collection that recorded its arguments continues from its saved shards, or from its first
+    episode when it was stopped before any; its state is never removed.
     """
     work = partial_dir(out)
     if resume and overwrite:
@@ -205,7 +208,7 @@ def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> 
     check_new_dataset(out, overwrite)
     state_file = work / STATE_FILE
     saved = work.is_dir() and any((work / "shards").glob("*.npz"))
-    if saved and resume:
+    if resume and (saved or state_file.is_file()):
         state = _saved_state(state_file)
         if state["config"] != config.to_dict():
             changed = sorted(k for k, v in config.to_dict().items() if state["config"].get(k) != v)
@@ -213,21 +216,28 @@ def prepare(out: Path, config: CollectConfig, resume: bool, overwrite: bool) -> 
                 f"{out}: the interrupted collection used other arguments ({', '.join(changed)}); "
                 f"rerun with the same arguments to resume, or pass --overwrite to start over"
             )
+        (work / "shards").mkdir(exist_ok=True)
         return work, int(state["shard_size"])
     if saved and not overwrite:
         raise DatasetError(
             f"an interrupted collection for {out} exists ({work}): "
             "pass --resume to finish it or --overwrite to start over"
         )
-    if resume and not saved:
-        raise DatasetError(f"nothing to resume for {out}: no interrupted collection at {work}")
+    if resume:
+        raise DatasetError(
+            f"nothing to resume for {out}: no interrupted collection at {work}; rerun the command "
+            "without --resume"
+        )
     if work.exists() or work.is_symlink():
         if work.is_symlink() or not work.is_dir():
             raise DatasetError(f"{work} is not a collection's shard directory: remove it and rerun")
         shutil.rmtree(work)
     (work / "shards").mkdir(parents=True)
     shard_size = default_shard_size(config.episodes)
-    state_file.write_text(json.dumps({"config": config.to_dict(), "shard_size": shard_size}, indent=2))
+    replace_file(
+        state_file,
+        json.dumps({"config": config.to_dict(), "shard_size": shard_size}, indent=2).encode("utf-8"),
+    )
     return work, shard_size
 
 
@@ -279,8 +289,9 @@ def _collect(
             config, out, work, shard_size, workers, overwrite, progress, backend, address, start
         )
     except BaseException:
+        # a resume keeps the state it continues from; a fresh start that saved no shard leaves nothing
         ours = work.is_dir() and not work.is_symlink() and (not existed or (work / STATE_FILE).is_file())
-        if ours and not any((work / "shards").glob("*.npz")):  # nothing worth resuming: leave nothing
+        if ours and not resume and not any((work / "shards").glob("*.npz")):
             shutil.rmtree(work, ignore_errors=True)
         raise
 

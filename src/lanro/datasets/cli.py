@@ -8,12 +8,12 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from lanro.atomic import check_own_place, check_separate
 from lanro.commands import LanroArgumentParser, run_command
 from lanro.datasets import schema as s
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import DEFAULT_ROOT, ROOT_VARIABLE, data_root, dataset_output, resolve
 from lanro.datasets.reader import LanroDataset
+from lanro.ownership import check_own_place, check_separate
 
 PROG = "lanro-data"
 

@@ -5,16 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.provenance import check_compatible, dataset_metadata, parent
+from lanro.datasets.provenance import check_compatible, check_disjoint, dataset_metadata, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 
 
 def check_mergeable(datasets: list[LanroDataset]) -> None:
-    """Raise DatasetError unless the datasets can be merged: the same features, compatible environments
-    (:func:`lanro.datasets.provenance.check_compatible`), none given twice."""
+    """Raise DatasetError unless the datasets can be merged: compatible environments
+    (:func:`lanro.datasets.provenance.check_compatible`, which names a differing mode), the same
+    features, none given twice or holding another's episodes."""
     if len(datasets) < 2:
         raise DatasetError("merge needs at least two datasets")
+    check_compatible(datasets, "merge")
     first = datasets[0]
     for other in datasets[1:]:
         if other.features != first.features:
@@ -24,10 +26,10 @@ def check_mergeable(datasets: list[LanroDataset]) -> None:
             raise DatasetError(
                 f"cannot merge {first.path} and {other.path}: their features differ ({differing})"
             )
-    check_compatible(datasets, "merge")
     fingerprints = [d.fingerprint for d in datasets]
     if len(set(fingerprints)) != len(fingerprints):
         raise DatasetError("the same dataset is given twice (equal fingerprints): merge distinct datasets")
+    check_disjoint(datasets, "merge")
 
 
 def merge(datasets: list[LanroDataset], out: str | Path, overwrite: bool = False) -> Path:

@@ -95,6 +95,7 @@ class HasProvenance(Protocol):
     path: object
     name: str
     fingerprint: str
+    content: dict
 
     @property
     def environment(self) -> Environment:
@@ -102,8 +103,55 @@ class HasProvenance(Protocol):
 
 
 def parent(dataset: HasProvenance, how: str) -> dict:
-    """The ``parents`` entry of a dataset derived from ``dataset`` (``how``: ``"relabel heir"``...)."""
-    return {"name": dataset.name, "fingerprint": dataset.fingerprint, "how": how}
+    """The ``parents`` entry of a dataset derived from ``dataset`` (``how``: ``"relabel heir"``...);
+    ``lineage`` carries the datasets ``dataset`` itself holds episodes of, so that a descendant
+    several steps down still knows them all."""
+    entry = {"name": dataset.name, "fingerprint": dataset.fingerprint, "how": how}
+    ancestors = sorted(lineage(dataset) - {dataset.fingerprint})
+    return {**entry, "lineage": ancestors} if ancestors else entry
+
+
+def lineage(dataset: HasProvenance) -> set[str]:
+    """The fingerprints of every dataset whose episodes ``dataset`` holds: its own, its parents' and
+    (as far as recorded) theirs."""
+    found = {dataset.fingerprint}
+    for entry in dataset.content.get("parents") or []:
+        found.add(entry["fingerprint"])
+        found.update(entry.get("lineage") or [])
+    return found
+
+
+def check_disjoint(datasets: Sequence[HasProvenance], doing: str) -> None:
+    """Raise DatasetError when two of ``datasets`` hold the same episodes through their lineage (one
+    derived from the other, or both from one dataset): they would count those episodes twice."""
+    for index, first in enumerate(datasets):
+        for other in datasets[index + 1 :]:
+            shared = sorted(lineage(first) & lineage(other))
+            if shared:
+                how = (
+                    f"{other.path} was derived from it"
+                    if first.fingerprint in shared
+                    else f"{first.path} was derived from it"
+                    if other.fingerprint in shared
+                    else f"both were derived from dataset {shared[0]}"
+                )
+                raise DatasetError(
+                    f"cannot {doing} {first.path} and {other.path}: they hold the same episodes ({how}), "
+                    "which would count twice: give only one of them"
+                )
+
+
+def check_not_relabelled(dataset: HasProvenance, option: str) -> None:
+    """Raise DatasetError when ``dataset`` already holds relabelled episodes: relabelling it again
+    would add its episodes a second time (with the relabelled copies of the relabelled ones)."""
+    shapes = getattr(dataset, "shapes", None)
+    if dataset.content.get("source", {}).get("kind") == "relabel" or getattr(shapes, "relabel", False):
+        origins = ", ".join(entry["name"] for entry in dataset.content.get("parents") or []) or "another"
+        raise DatasetError(
+            f"{option} {dataset.path} already holds relabelled episodes (derived from {origins}): "
+            "relabelling it again would add its episodes a second time; relabel the original dataset "
+            "instead"
+        )
 
 
 def dataset_metadata(

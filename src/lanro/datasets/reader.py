@@ -367,7 +367,15 @@ class LanroDataset:
             if self.features[name]["dtype"] == "image":
                 cache[name] = np.asarray([item["bytes"] for item in column.to_pylist()], dtype=object)
             else:
-                cache[name] = column_to_numpy(column, self.features[name])
+                values = column_to_numpy(column, self.features[name])
+                finite = np.isfinite(values) if values.dtype.kind == "f" else None
+                if finite is not None and not finite.all():
+                    frame = int(np.flatnonzero(~finite.reshape(len(values), -1).all(axis=1))[0])
+                    raise DatasetError(
+                        f"{self.path}: column {name} holds a value that is not a finite number (frame "
+                        f"{frame}): the dataset cannot be learned from; re-create it"
+                    )
+                cache[name] = values
         return cache[name]
 
     def episode_instructions(self) -> list[str]:

@@ -13,7 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lanro import locking
-from lanro.atomic import check_replaceable, clean_leftovers, replace_directory, temporary_sibling
+from lanro.atomic import clean_leftovers, replace_directory, temporary_sibling
 from lanro.datasets import integrity
 from lanro.datasets import schema as s
 from lanro.datasets.columns import record_columns
@@ -21,6 +21,7 @@ from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
 from lanro.datasets.stats import RunningStats
+from lanro.ownership import check_replaceable
 
 ROW_GROUP_FRAMES = 25_000
 

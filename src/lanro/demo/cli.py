@@ -36,6 +36,7 @@ def build_parser() -> LanroArgumentParser:
         "  lanro-demo --expert --mode colorshape",
     )
     parser.add_argument("--out", type=Path, default=Path("demo-out"), help="where the pipeline writes")
+    parser.add_argument("--overwrite", action="store_true", help="replace an earlier demo's output at --out")
     parser.add_argument(
         "--quick",
         action="store_true",
@@ -64,18 +65,22 @@ def main(argv: list[str] | None = None) -> int:
         build_parser(),
         argv,
         _main,
-        on_interrupt=lambda args: f"{args.out} holds the stages done so far: rerun to start over",
+        on_interrupt=lambda args: (
+            f"{args.out} holds the stages done so far: rerun with --overwrite to start over"
+        ),
     )
 
 
 def _main(args: argparse.Namespace, given: set[str]) -> int:
     if not args.expert:
         refuse_options(given, ("episodes", "mode"), "without --expert (they choose its roll-outs)")
-        run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers)
+        run_pipeline(args.out, QUICK if args.quick else FULL, args.seed, args.workers, args.overwrite)
         print(NEXT_STEPS)
         return 0
     refuse_options(
-        given, ("quick", "out", "workers"), "to --expert (it rolls out the expert in this process)"
+        given,
+        ("quick", "out", "overwrite", "workers"),
+        "to --expert (it rolls out the expert in this process)",
     )
     modes = [Mode(m) for m in args.mode] if args.mode else list(Mode)
     start = time.perf_counter()

@@ -11,16 +11,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from lanro import locking
 from lanro.atomic import write_file
-from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED
+from lanro.commands import EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED, UserError
 from lanro.demo.verdict import Arm, arm_from_summary, meaning, verdict, verdict_record
 from lanro.env import LanroEnv
 from lanro.env.policies import make_policy
+from lanro.ownership import MARKERS, check_own_place, check_replaceable
 from lanro.runtime.evaluation import evaluate
 from lanro.runtime.seeds import policy_eval_seed
 from lanro.stopping import Terminated
 
-MARKER = ".lanro-demo"
+MARKER = MARKERS["demo"][0]
 
 
 @dataclass(frozen=True)
@@ -79,11 +81,14 @@ def step(title: str, code: int) -> None:
         raise SystemExit(f"lanro-demo: {title} failed (exit code {code})")
 
 
-def fresh_directory(out: Path) -> None:
-    """Create ``out`` for the demo, replacing an earlier demo's output but never anything else."""
-    if out.exists():
-        if not (out / MARKER).is_file():
-            raise SystemExit(f"lanro-demo: {out} exists and was not made by lanro-demo: choose another --out")
+def fresh_directory(out: Path, overwrite: bool) -> None:
+    """Create ``out`` for the demo; with ``overwrite``, replace an earlier demo's output there, but never
+    a folder the demo did not make or one that holds files it did not write."""
+    check_own_place(out, into=True)
+    if out.exists() or out.is_symlink():
+        if not overwrite and not (out.is_dir() and not any(out.iterdir())):
+            raise UserError(f"{out} already exists: choose another --out or pass --overwrite")
+        check_replaceable(out, "demo")
         shutil.rmtree(out)
     out.mkdir(parents=True)
     (out / MARKER).touch()
@@ -285,9 +290,16 @@ def artefact_lines(stages: Stages, names: list[str], figures: list[Path]) -> lis
     return lines + [f"  figure       {figure}" for figure in figures]
 
 
-def run_pipeline(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm]:
-    """Every stage once; prints where each artefact went and the verdict; returns the measured arms."""
-    fresh_directory(out)
+def run_pipeline(out: Path, budget: Budget, seed: int, workers: int, overwrite: bool = False) -> list[Arm]:
+    """Every stage once (in ``out``, holding its lock); prints where each artefact went and the
+    verdict; returns the measured arms."""
+    check_own_place(out, into=True)
+    with locking.exclusive(out, "a demo"):
+        fresh_directory(out, overwrite)
+        return _run_stages(out, budget, seed, workers)
+
+
+def _run_stages(out: Path, budget: Budget, seed: int, workers: int) -> list[Arm]:
     stages = Stages(out, budget, seed, workers)
     stages.collect()
     names = stages.relabel()

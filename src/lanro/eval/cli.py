@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
 
+from lanro import locking
 from lanro.agent.checkpoint import AgentCheckpointError, load_agent
-from lanro.atomic import check_own_place, check_separate
+from lanro.atomic import clean_leftovers, write_directory, write_file
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
@@ -32,11 +34,13 @@ from lanro.eval.hipss_eval import evaluate_hipss
 from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.hipss.metrics import format_metrics
+from lanro.ownership import check_own_place, check_replaceable, check_separate
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunError
 from lanro.threads import torch_threads
 
 PROG = "lanro-eval"
+SUMMARY_FILE, VIDEOS_DIR = "summary.json", "videos"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -147,14 +151,17 @@ def compare(args: argparse.Namespace) -> int:
     twice = sorted({str(path) for path in runs if runs.count(path) > 1})
     if twice:
         raise UserError(f"--compare lists {twice[0]} twice: give each run once", 2)
-    if args.plot:
-        check_new_file(Path(args.plot), "--plot", args.overwrite)
-        check_separate(Path(args.plot), [Path(path) for path in args.compare], "--plot")
-        check_own_place(Path(args.plot), "--plot")
-    groups = group([load_curve(path) for path in args.compare])
-    print(markdown_table(groups))
-    if args.plot:
-        print(f"curves written to {plot(groups, Path(args.plot))}")
+    if not args.plot:
+        print(markdown_table(group([load_curve(path) for path in args.compare])))
+        return 0
+    target = Path(args.plot)
+    check_separate(target, [Path(path) for path in args.compare], "--plot")
+    check_own_place(target, "--plot")
+    with locking.exclusive(target, "a figure"):
+        check_new_file(target, "--plot", args.overwrite)
+        groups = group([load_curve(path) for path in args.compare])
+        print(markdown_table(groups))
+        print(f"curves written to {plot(groups, target)}")
     return 0
 
 
@@ -194,69 +201,112 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     check_options(args, given)
     if args.compare:
         return compare(args)
-    if args.out:
+    out = evaluation_dir(args)
+    if out is None:
+        report = evaluate(args, None)
+    else:
         inputs = [Path(args.policy)] if args.policy else [Path(args.hipss)]
         if args.dataset:
             inputs.append(resolve(args.dataset, data_root(args.root)))
-        check_separate(Path(args.out), inputs)
-        check_own_place(Path(args.out), into=True)
-        check_new_file(Path(args.out) / "summary.json", "--out", args.overwrite)
-    with torch_threads(args.threads):
-        if args.policy:
-            mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
-            report = evaluate_policy(
-                args.policy,
-                mode,
-                args.episodes,
-                args.num_objects,
-                args.seed,
-                videos=args.video,
-                video_dir=Path(args.out or "evals/latest") / "videos",
-                backend=args.backend,
-                address=args.address,
-                workers=args.workers,
-                device=args.device,
-            )
-        else:
-            checkpoint = load_checkpoint(args.hipss)
-            checkpoint.model.to(args.device)
-            dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
-            report = evaluate_hipss(checkpoint, dataset)
-    if args.out:
-        write_summary(Path(args.out), report)
+        check_separate(out, inputs)
+        check_own_place(out, into=True, replacing="evaluation")
+        with locking.exclusive(out, "an evaluation"):
+            clean_leftovers(out)
+            check_new_evaluation(out, args.overwrite)
+            report = write_evaluation(out, lambda directory: evaluate(args, directory))
     if args.json:
         print(json.dumps(report, indent=2))
     elif args.policy:
         print_policy_table(report)
     else:
         print_table(report)
-        if args.out:
-            print(f"  summary written to {Path(args.out) / 'summary.json'}")
+    if out is not None and not args.json:
+        print(f"  summary written to {out / SUMMARY_FILE}")
     return 0
 
 
+def evaluation_dir(args: argparse.Namespace) -> Path | None:
+    """Where the evaluation is written: ``--out``; with ``--video`` and no ``--out`` a folder of its
+    own under ``evals/``, named after the policy, mode and seed set (never one shared by every
+    evaluation); else nowhere."""
+    if args.out:
+        return Path(args.out)
+    if not args.video:
+        return None
+    policy = Path(args.policy).resolve()
+    if policy.name == "agent":
+        policy = policy.parent
+    label = policy.name
+    if policy.name in ("best", "latest") and policy.parent.name == "checkpoints":
+        label = f"{policy.parent.parent.name}-{policy.name}"
+    mode = f"-{args.mode}" if args.mode else ""
+    return Path("evals") / f"{label}{mode}-seed{args.seed}"
+
+
+def evaluate(args: argparse.Namespace, directory: Path | None) -> dict:
+    """The report of the policy or HIPSS model, with ``--video``'s files under ``directory``."""
+    with torch_threads(args.threads):
+        if args.policy:
+            mode = args.mode or load_agent(resolve_checkpoint(args.policy))[1].get("mode", "default")
+            return evaluate_policy(
+                args.policy,
+                mode,
+                args.episodes,
+                args.num_objects,
+                args.seed,
+                videos=args.video,
+                video_dir=directory / VIDEOS_DIR if directory is not None else None,
+                backend=args.backend,
+                address=args.address,
+                workers=args.workers,
+                device=args.device,
+            )
+        checkpoint = load_checkpoint(args.hipss)
+        checkpoint.model.to(args.device)
+        dataset = LanroDataset(resolve(args.dataset, data_root(args.root)))
+        return evaluate_hipss(checkpoint, dataset)
+
+
 def check_new_file(path: Path, option: str, overwrite: bool) -> None:
-    """Refuse to replace an existing file unless ``overwrite`` (and never a directory)."""
+    """Refuse to replace an existing file unless ``overwrite``, and never anything but a regular file
+    (a directory, a FIFO, a device or a socket)."""
     if path.is_dir():
         raise UserError(f"{option}: {path} is a directory: give the path of a file")
+    if path.exists() and not path.is_file() and not path.is_symlink():
+        raise UserError(
+            f"{option}: {path} is not a regular file (a FIFO, device or socket): only files are written "
+            "and replaced; give the path of a file"
+        )
     if (path.exists() or path.is_symlink()) and not overwrite:
         raise UserError(f"{path} already exists: choose another {option} or pass --overwrite")
 
 
-def write_summary(out: Path, report: dict) -> None:
-    """``out/summary.json``, written atomically (the directory is created if needed, and removed again
-    if the write fails)."""
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".summary.json.tmp"
-    try:
-        tmp.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-        tmp.replace(out / "summary.json")
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
+def check_new_evaluation(out: Path, overwrite: bool) -> None:
+    """An evaluation is written to a new (or empty) directory, or with ``overwrite`` replaces an
+    earlier evaluation there (never a directory that holds files it did not write)."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise UserError(f"--out {out} is a file: give a directory for the evaluation")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise UserError(f"{out} already exists: choose another --out or pass --overwrite")
+        check_replaceable(out, "evaluation")
+
+
+def write_evaluation(out: Path, evaluate_into: Callable[[Path], dict]) -> dict:
+    """Run ``evaluate_into(directory)`` on a fresh hidden directory beside ``out``, write its report as
+    ``summary.json`` there, then swap the directory in for ``out`` whole: an interrupted or failed
+    evaluation leaves nothing, and an earlier evaluation's videos never stay beside a new summary. The
+    report's video paths name their place in ``out``."""
+    report: dict = {}
+
+    def build(directory: Path) -> None:
+        report.update(evaluate_into(directory))
+        if report.get("videos"):
+            report["videos"] = [str(out / Path(path).relative_to(directory)) for path in report["videos"]]
+        write_file(directory / SUMMARY_FILE, (json.dumps(report, indent=2) + "\n").encode("utf-8"))
+
+    write_directory(out, build)
+    return report
 
 
 if __name__ == "__main__":

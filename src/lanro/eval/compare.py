@@ -5,6 +5,7 @@ success."""
 
 from __future__ import annotations
 
+import io
 import itertools
 import textwrap
 from collections import defaultdict
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lanro.atomic import replace_file
 from lanro.datasets.provenance import recorded_mode
 from lanro.env.modes import Mode
 from lanro.runtime.run_dir import RunDirectory, RunError
@@ -264,14 +266,13 @@ def draw(groups: dict[tuple[str, str], list[RunCurve]]) -> Figure:
 def save_png(figure: Figure, path: Path) -> Path:
     """Save ``figure`` as PNG at ``path`` atomically (a reader never sees half a file), then close it."""
     plt = pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
+    buffer = io.BytesIO()
     try:
-        figure.savefig(tmp, dpi=120)
-        tmp.replace(path)
+        figure.savefig(buffer, format="png", dpi=120)
     finally:
         plt.close(figure)
-        tmp.unlink(missing_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    replace_file(path, buffer.getvalue())  # flushed to disk: a full disk is an error, not a figure
     return path
 
 

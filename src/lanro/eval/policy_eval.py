@@ -70,6 +70,8 @@ def evaluate_policy(
     report, are the same.
     """
     check_backend(backend)
+    if workers is not None:
+        workers = min(workers, episodes)  # a worker more than the episodes would only cost memory
     path = resolve_checkpoint(checkpoint)
     agent, meta = load_agent(path, device)
     env_kwargs = {

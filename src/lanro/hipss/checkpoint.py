@@ -16,12 +16,13 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save
 
-from lanro.atomic import ReplaceRefused, check_replaceable, write_directory, write_file
+from lanro.atomic import write_directory, write_file
 from lanro.env.language import Language
 from lanro.env.layout import OBSERVATION_VERSION
 from lanro.env.modes import Mode
 from lanro.file_hashes import record_problem, sealed
 from lanro.hipss.model import HipssArchitecture, HipssModel
+from lanro.ownership import ReplaceRefused, check_replaceable
 
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "hipss.json"

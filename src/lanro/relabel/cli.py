@@ -8,7 +8,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from lanro import locking
-from lanro.atomic import check_own_place, check_replaceable, check_separate, clean_leftovers
+from lanro.atomic import clean_leftovers
 from lanro.commands import (
     EXIT_GATE,
     LanroArgumentParser,
@@ -23,6 +23,7 @@ from lanro.commands import (
 )
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output, resolve
+from lanro.datasets.provenance import check_not_relabelled
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.devices import add_device_argument
@@ -30,6 +31,7 @@ from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkp
 from lanro.hipss.metrics import format_metrics, instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, success_sequences
 from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
+from lanro.ownership import check_own_place, check_replaceable, check_separate
 from lanro.progress import progress_bar
 from lanro.relabel.core import (
     DEFAULT_K,
@@ -259,6 +261,7 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     out = dataset_output(args.out, data_root(args.root))
     args.out = str(out)
     source = LanroDataset(resolve(args.source, data_root(args.root)))
+    check_not_relabelled(source, "--in")
     if config.reward_rule == "held" and not source.shapes.objects:
         raise UserError(
             f"the held reward rule (the default) needs the objects each step achieved, which {source.path} "

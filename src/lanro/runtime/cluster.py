@@ -66,6 +66,11 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
     if address.startswith("ray://") and endpoint is None:
         raise ClusterError(f"--address {address}: write it as ray://HOST:PORT (Ray Client, port 10001)")
     if endpoint is None:
+        if address not in ("auto", LOCAL_ADDRESS):
+            raise ClusterError(
+                f"--address {address}: give auto (the cluster this machine joined), {LOCAL_ADDRESS} (a "
+                "private instance), HOST:PORT (the head's port, 6379 by default) or ray://HOST:PORT"
+            )
         return
     try:
         with socket.create_connection(endpoint, timeout=timeout):

@@ -14,20 +14,16 @@ run.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from lanro.atomic import (
-    check_replaceable,
-    clean_leftovers,
-    replace_directory,
-    temporary_sibling,
-    write_directory,
-)
+from lanro.atomic import clean_leftovers, replace_directory, temporary_sibling, write_directory
 from lanro.file_hashes import is_sealed, matches, records_of, sealed, tree_files
+from lanro.ownership import check_replaceable
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINTS = "config.json", "metrics.jsonl", "checkpoints"
 PROGRESS_FILE = "progress.json"
@@ -36,8 +32,20 @@ PROGRESS_FILE = "progress.json"
 INPUT_FINGERPRINTS = "dataset_fingerprints"
 
 
+# settings a resumed run may change (lanro-train --resume --epochs N, --steps N, --backend): left out
+# of the config digest each checkpoint records, so that the digest tells a hand-edited config.json
+ADJUSTABLE = ("epochs", "steps", "backend", "address")
+CONFIG_DIGEST = "config_sha256"
+
+
 class RunError(ValueError):
     """A run directory cannot be created or resumed as asked."""
+
+
+def config_digest(config: dict) -> str:
+    """SHA-256 of a run's configuration in canonical JSON, without what ``--resume`` may change."""
+    kept = {key: value for key, value in config.items() if key not in ADJUSTABLE}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 class RunDirectory:
@@ -54,11 +62,15 @@ class RunDirectory:
         toolkit wrote and ``overwrite``)."""
         path = Path(path)
         if path.exists() or path.is_symlink():
-            if not overwrite:
+            if not overwrite and (path / CONFIG_FILE).is_file():
                 raise RunError(
                     f"{path} already exists: continue it with lanro-train --resume {path}, "
                     "choose another --out, or pass --overwrite"
                 )
+            if not overwrite and path.is_dir() and not any(path.iterdir()):
+                raise RunError(f"{path} already exists (empty): choose another --out or pass --overwrite")
+            if not overwrite:
+                raise RunError(f"{path} already exists and is not a run: choose another --out")
             check_replaceable(path, "run")
 
     @classmethod
@@ -102,12 +114,25 @@ class RunDirectory:
         return run
 
     def prepare_resume(self) -> None:
-        """Before continuing the run (its lock held): remove what a killed checkpoint write left, and
-        verify the newest checkpoint."""
+        """Before continuing the run (its lock held): remove what a killed checkpoint write left, verify
+        the newest checkpoint and that the configuration is the one it was trained with, and refuse a
+        run whose checkpoint is gone though its evaluations say one was written."""
         clean_leftovers(self.latest)
         clean_leftovers(self.best)
         if self.has_checkpoint():
-            self.progress()
+            recorded = self.progress().get(CONFIG_DIGEST)
+            if recorded is not None and recorded != config_digest(self.config):
+                raise RunError(
+                    f"{self.path / CONFIG_FILE} was edited after the checkpoint was written (it no longer "
+                    "matches the configuration the run was trained with): restore it, or start the run "
+                    "over with --overwrite"
+                )
+        elif len(self.metrics()) > 1:  # the first checkpoint follows the first evaluation row
+            raise RunError(
+                f"{self.latest} is missing though {len(self.metrics())} evaluations of the run were "
+                "logged: its checkpoint was deleted or moved; put it back, or start the run over with "
+                "--overwrite"
+            )
         self.best_record()
 
     @property
@@ -157,7 +182,7 @@ class RunDirectory:
     def write_checkpoint(self, write: Callable[[Path], None], progress: dict) -> None:
         """Build a checkpoint with ``write(directory)`` in a temporary directory, add ``progress.json``,
         then swap it in for ``latest``: a crash leaves the previous checkpoint intact."""
-        self._write_sealed(self.latest, write, progress)
+        self._write_sealed(self.latest, write, {**progress, CONFIG_DIGEST: config_digest(self.config)})
         self._progress = None
 
     def keep_if_best(self, success: float, write: Callable[[Path], None], record: dict) -> bool:
@@ -171,14 +196,16 @@ class RunDirectory:
         self._write_sealed(self.best, write, {**record, "eval_success": success})
         return True
 
-    def best_record(self) -> dict | None:
+    def best_record(self, fix: str | None = None) -> dict | None:
         """The kept best policy's record (``eval_success`` and when), once its files are verified;
-        ``None`` before the first evaluation (a RunError when it is damaged)."""
+        ``None`` before the first evaluation (a RunError ending with ``fix`` when it is damaged; by
+        default the fix of a run to resume)."""
         if not (self.best / PROGRESS_FILE).is_file():
             return None
-        record = self._verified(self.best, "the kept best policy", f"remove {self.best} and resume")
+        fix = fix or f"remove {self.best} and resume"
+        record = self._verified(self.best, "the kept best policy", fix)
         if not isinstance(record.get("eval_success"), int | float):
-            raise RunError(f"{self.best / PROGRESS_FILE} has no eval_success: remove {self.best} and resume")
+            raise RunError(f"{self.best / PROGRESS_FILE} has no eval_success: {fix}")
         return record
 
     def _write_sealed(self, target: Path, write: Callable[[Path], None], progress: dict) -> None:
@@ -189,11 +216,12 @@ class RunDirectory:
 
         write_directory(target, build)
 
-    def progress(self) -> dict:
+    def progress(self, fix: str | None = None) -> dict:
         """The counters saved with the newest checkpoint, once the checkpoint is verified: every file
-        as it was written, the record sealed (else a RunError saying so)."""
+        as it was written, the record sealed (else a RunError saying so, ending with ``fix``; by
+        default the fix of a run to resume)."""
         if self._progress is None:
-            fix = "start the run over with --overwrite"
+            fix = fix or "start the run over with --overwrite"
             self._progress = self._verified(self.latest, "the checkpoint", fix)
         return self._progress
 
@@ -284,15 +312,20 @@ class RunDirectory:
             tmp.unlink(missing_ok=True)
 
 
-def verify_checkpoint(directory: Path) -> None:
-    """Check a run checkpoint directory (``checkpoints/latest`` or ``best``) against its sealed manifest."""
+# what to do about a damaged checkpoint that is only read (evaluated, collected with), not resumed
+READ_FIX = "restore the run from a copy, or give another checkpoint (RUN/checkpoints/best or latest)"
+
+
+def verify_checkpoint(directory: Path, fix: str = READ_FIX) -> None:
+    """Check a run checkpoint directory (``checkpoints/latest`` or ``best``) against its sealed
+    manifest; a RunError ends with ``fix``."""
     run = RunDirectory(directory.parent.parent)
     if run.best.resolve() == directory.resolve():
-        run.best_record()
+        run.best_record(fix)
         return
     if run.latest.resolve() != directory.resolve():
         run = _Detached(directory)
-    run.progress()
+    run.progress(fix)
 
 
 class _Detached(RunDirectory):
@@ -314,7 +347,7 @@ def resolve_checkpoint(path: str | Path) -> Path:
     path = Path(path)
     if (path / "config.json").is_file() and RunDirectory(path).has_checkpoint():
         run = RunDirectory(path)
-        run.progress()  # every file of the checkpoint as it was written, or a RunError
+        run.progress(READ_FIX)  # every file of the checkpoint as it was written, or a RunError
         return run.agent_path
     for checkpoint, agent in ((path, path / "agent"), (path.parent, path)):
         if (checkpoint / "progress.json").is_file() and (agent / "agent.json").is_file():

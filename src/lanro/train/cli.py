@@ -11,10 +11,10 @@ from pathlib import Path
 from lanro import locking
 from lanro.agent.checkpoint import AgentCheckpointError
 from lanro.agent.lcsac import BC_ON, SacConfig
-from lanro.atomic import check_own_place, check_separate
 from lanro.commands import (
     LanroArgumentParser,
     UserError,
+    finite_float,
     float_in,
     given_options,
     int_at_least,
@@ -29,17 +29,23 @@ from lanro.commands import (
 )
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output, resolve
+from lanro.datasets.provenance import check_disjoint
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.devices import add_device_argument
+from lanro.env.language import INSTRUCTION_LENGTH
+from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
+from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import CheckpointError
+from lanro.ownership import check_own_place, check_separate
 from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.console import PROG, closing_lines, finished, resume_point, run_offline, run_online
 from lanro.train.dataset_source import check_trainable_together
+from lanro.train.memory import check_fits, replay_bytes, update_bytes
 from lanro.train.offline import OFFLINE_BC_ON, OFFLINE_BC_WEIGHT, OfflineConfig
 from lanro.train.online import (
     HINDSIGHT_MODES,
@@ -106,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument("--alpha", type=positive_float, help="fixed temperature (default: auto-tuned)")
     sac.add_argument(
         "--target-entropy",
-        type=float,
+        type=finite_float,
         help="the policy entropy the auto-tuned temperature steers towards (default online 0, offline "
         "and --preset paper -|A| = -3; higher keeps exploring longer; not with --alpha)",
     )
@@ -132,9 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
     sac.add_argument(
         "--target-critics",
         type=positive_int,
-        default=2,
         help="target critics the Bellman target takes its minimum over, drawn at random each update "
-        "when --critics is larger",
+        "when --critics is larger (default: 2, or the critics when fewer; at most --critics)",
     )
     sac.add_argument("--single-critic", action="store_true", help="one critic, as the paper: --critics 1")
     sac.add_argument("--one-hot", action="store_true", help="one-hot words instead of learned embeddings")
@@ -165,7 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--hindsight-prob", type=probability, default=0.25, help="expert-signal gating (paper 0.25)"
     )
     online.add_argument(
-        "--workers", type=int_at_least(0), default=2, help="rollout worker processes (or Ray actors)"
+        "--workers",
+        type=int_at_least(0),
+        default=2,
+        help="rollout worker processes (or Ray actors); 0 rolls out in this process, between updates",
     )
     online.add_argument(
         "--backend",
@@ -283,7 +291,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha=args.alpha,
         target_entropy=target_entropy,
         critics=critic_count(args),
-        target_critics=args.target_critics,
+        target_critics=args.target_critics or min(2, critic_count(args)),
         one_hot=args.one_hot,
         bc_weight=bc,
         bc_normalise=args.bc_normalise,
@@ -316,7 +324,7 @@ ONLINE_ONLY = (
     "prefill",
     "record",
 )
-RESUMABLE = ("resume", "epochs", "backend", "address", "tensorboard", "root", "device")
+RESUMABLE = ("resume", "epochs", "steps", "backend", "address", "tensorboard", "root", "device")
 
 
 def check_options(args: argparse.Namespace, given: set[str]) -> None:
@@ -327,6 +335,14 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         return
     if args.alpha is not None:
         refuse_options(given, ("target_entropy",), "with --alpha (a fixed temperature is not tuned)")
+    if args.single_critic:
+        refuse_options(given, ("critics",), "with --single-critic (it means --critics 1)")
+    if args.target_critics is not None and args.target_critics > critic_count(args):
+        raise UserError(
+            f"--target-critics {args.target_critics} is more than the {critic_count(args)} critics: the "
+            "target takes its minimum over some of them, so give at most --critics",
+            2,
+        )
     if args.offline:
         refuse_options(given, (*ONLINE_ONLY, "backend", "address"), "to --offline (options of --online)")
         return
@@ -424,6 +440,7 @@ def new_config(
     datasets = read_verified(paths)
     for dataset in datasets:
         check_prefill(dataset, config)
+    check_disjoint(datasets, "prefill with")
     return config, args.out or f"runs/{config.mode}-{config.hindsight}-{args.seed}", paths, datasets
 
 
@@ -442,6 +459,17 @@ def offline_config(args: argparse.Namespace, paths: list[Path], mode: str) -> Of
         bc_on=args.bc_on or OFFLINE_BC_ON,
         sac=sac_config(args, offline=True),
     )
+
+
+def check_memory(config: OfflineConfig | OnlineConfig, device) -> None:
+    """Refuse a batch or a replay buffer larger than the memory there is (before anything is written)."""
+    sac = config.sac
+    needed = update_bytes(sac.batch_size, sac.critics, sac.hidden_layers)
+    check_fits(needed, f"--batch-size {sac.batch_size}", "use a smaller --batch-size", device)
+    if isinstance(config, OnlineConfig):
+        size = ObservationLayout(Mode.parse(config.mode), config.num_objects).size
+        needed = replay_bytes(config.replay_size, size, ACTION_SIZE, INSTRUCTION_LENGTH)
+        check_fits(needed, f"--replay-size {config.replay_size:,}", "use a smaller --replay-size")
 
 
 def refuse_twice(paths: list[Path], option: str) -> None:
@@ -479,11 +507,12 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
             run = RunDirectory.open(out)
             run.prepare_resume()
             state["run"] = run
-            config = resumed_config(args, run)
+            config = resumed_config(args, run, given)
             if isinstance(config, OnlineConfig) and config.record:
                 check_record(config.record, [Path(p) for p in config.prefill], out, overwrite=True)
             return train(args, run, config, resume=run.has_checkpoint())
     config, out_name, inputs, datasets = new_config(args)
+    check_memory(config, args.device)
     out = Path(out_name)
     check_separate(out, inputs)
     check_own_place(out)
@@ -502,14 +531,26 @@ def _main(args: argparse.Namespace, given: set[str], state: dict) -> int:
             raise
 
 
-def resumed_config(args: argparse.Namespace, run: RunDirectory) -> OfflineConfig | OnlineConfig:
-    """The saved configuration of a run, with the changes ``--resume`` allows."""
+def resumed_config(
+    args: argparse.Namespace, run: RunDirectory, given: set[str] = frozenset()
+) -> OfflineConfig | OnlineConfig:
+    """The saved configuration of a run, with the changes ``--resume`` allows (``--epochs`` of an
+    online run, ``--steps`` of an offline one, where the workers run)."""
     saved = run.config
     if saved["trainer"] == "offline" and (args.epochs is not None or args.backend is not None):
         raise UserError("--epochs and --backend apply to online runs: this run is offline", 2)
+    if saved["trainer"] == "online" and "steps" in given:
+        raise UserError("--steps applies to offline runs: this run is online (extend it with --epochs)", 2)
     try:
         if saved["trainer"] == "offline":
-            return OfflineConfig.from_dict(saved)
+            config = OfflineConfig.from_dict(saved)
+            if "steps" in given and args.steps != config.steps:
+                done = run.progress()["updates"] if run.has_checkpoint() else 0
+                if args.steps < done:
+                    raise UserError(f"--steps {args.steps}: the run has already made {done} updates", 2)
+                config = dataclasses.replace(config, steps=args.steps)
+                run.save_config(config.as_dict())
+            return config
         config = OnlineConfig.from_dict(saved)
     except (KeyError, TypeError, ValueError) as error:
         raise RunError(

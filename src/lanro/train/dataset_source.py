@@ -6,7 +6,7 @@ import numpy as np
 
 from lanro.agent.batch import Batch
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.provenance import Environment, check_compatible, check_current
+from lanro.datasets.provenance import Environment, check_compatible, check_current, check_disjoint
 from lanro.datasets.reader import LanroDataset
 
 
@@ -16,6 +16,7 @@ def check_trainable_together(datasets: list[LanroDataset]) -> None:
     if not datasets:
         raise DatasetError("give at least one --dataset")
     check_compatible(datasets, "train on")
+    check_disjoint(datasets, "train on")
     check_current(datasets[0], "--dataset")
 
 
