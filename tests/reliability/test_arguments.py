@@ -7,12 +7,20 @@ import pytest
 
 from lanro.collect.cli import main as collect
 from lanro.datasets.cli import main as data
+from lanro.demo import main as demo
 from lanro.eval.cli import main as evaluate
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
 from tests.reliability.checks import refused
 
-COMMANDS = {"collect": collect, "relabel": relabel, "train": train, "eval": evaluate, "data": data}
+COMMANDS = {
+    "collect": collect,
+    "relabel": relabel,
+    "train": train,
+    "eval": evaluate,
+    "data": data,
+    "demo": demo,
+}
 
 # (id, command, arguments ({w}: the inputs, {o}: a fresh output path), fragment of the message)
 CASES = [
@@ -194,6 +202,61 @@ CASES = [
     ("eval-out-with-compare", "eval", "--compare {w}/run --out {o}", "--out does not apply to --compare"),
     ("data-unknown-command", "data", "frobnicate", "invalid choice: 'frobnicate'"),
     ("data-export-format", "data", "export {w}/def-small --format rlds --out {o}", "invalid choice: 'rlds'"),
+    # numbers checked against their meaning: seeds every library accepts, critics that exist, finite
+    # float32 values, memory the machine has
+    (
+        "collect-seed-2-64",
+        "collect",
+        "--seed 18446744073709551616 --out {o}",
+        "use an integer in 0..2147483647",
+    ),
+    (
+        "relabel-seed-2-64",
+        "relabel",
+        "--with heir --in {w}/def-small --out {o} --seed 2147483648",
+        "too large",
+    ),
+    ("train-seed-2-64", "train", "--online --seed 18446744073709551616 --out {o}", "too large"),
+    ("eval-seed-2-64", "eval", "--policy {w}/run --seed 18446744073709551616", "too large"),
+    (
+        "train-target-critics-above",
+        "train",
+        "--online --critics 2 --target-critics 3 --out {o}",
+        "more than the 2",
+    ),
+    (
+        "train-target-critics-single",
+        "train",
+        "--online --single-critic --target-critics 2 --out {o}",
+        "more than the 1",
+    ),
+    (
+        "train-single-critic-critics",
+        "train",
+        "--online --single-critic --critics 3 --out {o}",
+        "with --single-critic",
+    ),
+    (
+        "train-target-entropy-nan",
+        "train",
+        "--online --target-entropy nan --out {o}",
+        "--target-entropy: nan is not",
+    ),
+    (
+        "relabel-reward-float32",
+        "relabel",
+        "--with heir --in {w}/def-small --out {o} --reward-achieved 1e39",
+        "32-bit",
+    ),
+    (
+        "train-batch-beyond-memory",
+        "train",
+        "--offline --dataset {w}/def-small --batch-size 100000000 --out {o}",
+        "GB",
+    ),
+    ("train-replay-beyond-memory", "train", "--online --replay-size 100000000000 --out {o}", "--replay-size"),
+    ("eval-workers-0", "eval", "--policy {w}/run --workers 0", "--workers: 0 is too small"),
+    ("demo-workers-0", "demo", "--workers 0", "--workers: 0 is too small"),
 ]
 
 

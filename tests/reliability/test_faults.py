@@ -48,6 +48,8 @@ def writers(work: Path, out: Path) -> dict[str, tuple[str, list]]:
         "export": ("data", ["export", work / "def-small", "--out", out]),
         "train": ("train", [*OFFLINE, "--dataset", work / "def-small", "--out", out]),
         "eval": ("eval", ["--policy", work / "run", "--episodes", "1", "--out", out]),
+        "eval-video": ("eval", ["--policy", work / "run", "--episodes", "1", "--video", "1", "--out", out]),
+        "plot": ("eval", ["--compare", work / "run", "--plot", out]),
     }
 
 
@@ -156,6 +158,7 @@ INTERRUPTS = {  # where the Ctrl-C lands (a function the command calls mid-work)
     "merge": ("lanro.datasets.writer.DatasetWriter.add", "nothing was written"),
     "export": ("lanro.datasets.export_minari.spaces_json", "nothing was written"),
     "eval": ("lanro.eval.policy_eval.rollout", "nothing was written"),
+    "eval-video": ("lanro.eval.video.write_mp4", "nothing was written"),
     "train": ("lanro.train.offline.evaluate", "no checkpoint was written"),
 }
 
@@ -169,9 +172,7 @@ def test_ctrl_c_is_one_line_and_leaves_nothing(work, tmp_path, capsys, monkeypat
     main = {"collect": collect, "relabel": relabel, "train": train, "data": data, "eval": evaluate}[command]
     line = refused(capsys, main, argv, 130, "interrupted")
     assert note in line
-    if name != "eval":
-        assert not out.exists()
-    assert hidden_leftovers(tmp_path) == []
+    assert not out.exists() and hidden_leftovers(tmp_path) == []
 
 
 def test_ctrl_c_after_a_checkpoint_says_how_to_resume(work, tmp_path, capsys, monkeypatch):

@@ -19,7 +19,7 @@ from lanro.progress import progress_bar
 from lanro.runtime.run_dir import RunDirectory
 from lanro.stopping import check_stop
 from lanro.train.cli import main as train
-from tests.reliability.checks import error_lines
+from tests.reliability.checks import error_lines, hidden_leftovers
 
 # 48 episodes in 10 shards: the signal comes after the first, with seconds of work left (the command is
 # frozen before it is signalled, so it cannot finish first)
@@ -305,8 +305,8 @@ def test_an_interrupt_inside_a_finaliser_is_not_reported_and_still_stops(capsys)
     assert "KeyboardInterrupt" not in err and "nothing was written" in err
 
 
-@pytest.mark.parametrize("command", ["collect", "train"])
-def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path):
+@pytest.mark.parametrize("command", ["collect", "train", "eval"])
+def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path, inputs):
     """A terminal's Ctrl-C reaches every process of the group: the workers stay silent and are stopped,
     the command prints its one line."""
     out = tmp_path / "out"
@@ -314,21 +314,32 @@ def test_ctrl_c_to_the_process_group_is_one_line_with_workers(command, tmp_path)
         # 120 episodes: the group's signal is not frozen in, so the collection must last beyond it
         argv = ["--episodes", "120", *ARGS[2:-2], "--workers", "2", "--out", out]
         module, started = "lanro.collect.cli", lambda: any((partial_dir(out) / "shards").glob("*.npz"))
-    else:
+    elif command == "train":
         argv = ["--online", "--mode", "default", "--workers", "2", "--epochs", "5", "--cycles", "4"]
         argv += ["--episodes-per-worker", "1", "--updates-per-cycle", "2", "--batch-size", "32", "--out", out]
         module, started = "lanro.train.cli", lambda: (out / "metrics.jsonl").is_file()
+    else:  # 2,000 episodes: minutes of rollouts on the two workers, started once both are up
+        argv = ["--policy", inputs / "run", "--episodes", "2000", "--workers", "2", "--out", out]
+        module = "lanro.eval.cli"
+        started = lambda: len(group_members(process.pid)) >= 3 and hidden_leftovers(tmp_path)  # noqa: E731
     process = start(module, argv, own_group=True)
     try:
         wait_for(started)
+        if command == "eval":
+            time.sleep(3.0)  # the workers import their libraries and start rolling out
+        sent = time.monotonic()
         os.killpg(process.pid, signal.SIGINT)
         _, err = process.communicate(timeout=90)
+        stopped_within = time.monotonic() - sent
     finally:
         process.kill()
+    assert stopped_within < 5.0, f"it took {stopped_within:.1f} s to stop"
     lines = error_lines(err)
     assert process.returncode == 130, err
     assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
     wait_for(lambda: not group_members(process.pid), within_s=30)  # no worker left behind
+    if command == "eval":  # its evaluation was being built aside: nothing of it is left
+        assert not out.exists() and hidden_leftovers(tmp_path) == []
 
 
 def group_members(group: int) -> list[int]:

@@ -129,9 +129,9 @@ def check_disjoint(datasets: Sequence[HasProvenance], doing: str) -> None:
             shared = sorted(lineage(first) & lineage(other))
             if shared:
                 how = (
-                    f"{other.path} was derived from it"
+                    "the second was derived from the first"
                     if first.fingerprint in shared
-                    else f"{first.path} was derived from it"
+                    else "the first was derived from the second"
                     if other.fingerprint in shared
                     else f"both were derived from dataset {shared[0]}"
                 )

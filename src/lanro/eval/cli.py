@@ -61,7 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--plot", help="with --compare: write the curves to this PNG")
     parser.add_argument(
-        "--overwrite", action="store_true", help="replace an existing --plot file or --out summary.json"
+        "--overwrite",
+        action="store_true",
+        help="replace an existing --plot file, or an earlier evaluation in --out (its summary.json and "
+        "videos; never a folder that holds other files)",
     )
     parser.add_argument("--dataset", help="with --hipss: dataset (path or name under --root)")
     parser.add_argument(
@@ -84,7 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --policy: render N episodes to MP4",
     )
     parser.add_argument("--root", help="data root for dataset names (default $LANRO_DATA_ROOT or ./data)")
-    parser.add_argument("--out", help="eval directory to write summary.json into")
+    parser.add_argument(
+        "--out",
+        help="a new directory for the evaluation: summary.json and, with --video, videos/ (default with "
+        "--video: evals/<policy>[-<mode>]-seed<seed>, a folder per policy and seed set)",
+    )
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the table")
     parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     add_device_argument(parser, "the policy or the HIPSS model (episodes step on the CPU)")
@@ -100,8 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--workers",
         type=positive_int,
-        help="with --policy: processes rolling the episodes out (local default: 1, this process; ray "
-        "default: one actor per cluster CPU); the report is the same for any count",
+        help="with --policy: processes rolling the episodes out, at most one per episode (local default: "
+        "1, this process; ray default: one actor per cluster CPU); the report is the same for any count",
     )
     return parser
 
@@ -178,8 +185,8 @@ def check_options(args: argparse.Namespace, given: set[str]) -> None:
         refuse_options(given, ("plot",), "without --compare")
     else:
         refuse_options(given, ("out", "json", "threads", "device"), "to --compare")
-    if not args.plot and not args.out:
-        refuse_options(given, ("overwrite",), "without --plot or --out")
+    if not args.plot and not args.out and not args.video:
+        refuse_options(given, ("overwrite",), "without --plot, --out or --video")
     if args.hipss and not args.dataset:
         raise UserError("--hipss needs --dataset DATA", 2)
     if args.backend != "ray":
