@@ -42,8 +42,12 @@ def test_refuses_to_overwrite_unless_told(tmp_path, capsys):
     assert main([*args, "--seed", "5"]) == 1
     assert "already exists" in capsys.readouterr().err
     assert (out / "marker").exists() and fingerprint(out) == before
+    assert main([*args, "--seed", "5", "--overwrite"]) == 1  # the user's file would go with it
+    assert "holds files the toolkit did not write (marker)" in capsys.readouterr().err
+    assert (out / "marker").read_text() == "user data" and fingerprint(out) == before
+    (out / "marker").unlink()
     assert main([*args, "--seed", "5", "--overwrite"]) == 0
-    assert fingerprint(out) != before and not (out / "marker").exists()
+    assert fingerprint(out) != before
 
 
 def test_bad_arguments_fail_with_one_line(tmp_path, capsys):

@@ -372,4 +372,4 @@ def test_a_read_only_folder_is_named_not_the_lock_file(work, tmp_path, capsys):
 
 def test_an_address_without_a_port_gets_the_forms_that_work(work, capsys):
     argv = ["--episodes", "1", "--backend", "ray", "--address", "localhost", "--out", work / "o"]
-    refused(capsys, collect, argv, 1, "give auto (the cluster this machine joined)")
+    refused(capsys, collect, argv, 2, "give auto (the cluster this machine joined)")

@@ -96,7 +96,7 @@ def test_the_drawn_subsets_vary_and_repeat_with_the_seed():
 def test_two_critics_with_a_two_critic_target_update_as_before():
     """The default is not an ensemble: no draw from the generator, the same update as a config that
     never heard of ensembles (critics and target critics equal)."""
-    a, b = agent(), agent(critics=2, target_critics=5)
+    a, b = agent(), agent(critics=2, target_critics=2)
     assert not a.config.ensemble and not b.config.ensemble
     for _ in range(3):
         assert a.update(fixed_batch()) == b.update(fixed_batch())
@@ -146,6 +146,14 @@ def test_configs_written_with_the_old_twin_critics_flag_still_load():
     assert SacConfig.from_dict({**fields, "twin_critics": True}) == SacConfig()
     assert SacConfig.from_dict({**fields, "twin_critics": False}).critics == 1
     assert SacConfig.from_dict(SacConfig(critics=5).as_dict()) == SacConfig(critics=5)
+
+
+def test_more_target_critics_than_critics_are_refused_and_old_configs_load_as_used():
+    with pytest.raises(ValueError, match="more than the 2 critics"):
+        SacConfig(critics=2, target_critics=3)
+    assert SacConfig(critics=1).target_critics == 1
+    old = {**SacConfig().as_dict(), "critics": 1, "target_critics": 2}  # as --preset paper recorded it
+    assert SacConfig.from_dict(old).target_critics == 1
 
 
 def test_a_critic_count_below_one_is_refused():

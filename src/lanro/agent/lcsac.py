@@ -48,7 +48,7 @@ class SacConfig:
     # Bellman target is the minimum over ``target_critics`` of them drawn at random each update and whose
     # actor follows their mean (REDQ's rule; docs/training.md)
     critics: int = 2
-    target_critics: int = 2
+    target_critics: int | None = None  # None: two, or every critic when there are fewer
     one_hot: bool = False  # one-hot words instead of learned embeddings (worse in the paper's Table II)
     bc_weight: float = 0.0  # behaviour cloning term for offline training on narrow data
     # divide the SAC part of the actor loss by the batch's mean |Q| (TD3+BC's normalisation), so the BC
@@ -62,6 +62,8 @@ class SacConfig:
     def __post_init__(self) -> None:
         if self.critics < 1:
             raise ValueError(f"critics must be at least 1, got {self.critics}")
+        if self.target_critics is None:
+            object.__setattr__(self, "target_critics", min(2, self.critics))
         if self.target_critics < 1:
             raise ValueError(f"target_critics must be at least 1, got {self.target_critics}")
         if self.target_critics > self.critics:

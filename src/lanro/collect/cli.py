@@ -27,7 +27,7 @@ from lanro.env.policies import POLICY_NAMES
 from lanro.env.reach import MAX_OBJECTS
 from lanro.ownership import check_own_place, check_separate
 from lanro.progress import progress_bar
-from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.cluster import BACKENDS, ClusterError, address_value
 from lanro.runtime.run_dir import RunError
 
 PROG = "lanro-collect"
@@ -109,7 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--address",
         default=None,
-        help="with --backend ray: the cluster (auto, ray://host:port; default: a private local instance)",
+        type=address_value,
+        help="with --backend ray: the cluster (auto, local, host:port, ray://host:port; default: a "
+        "private local instance)",
     )
     parser.add_argument(
         "--out",

@@ -35,7 +35,7 @@ from lanro.eval.policy_eval import evaluate_policy, resolve_checkpoint
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint
 from lanro.hipss.metrics import format_metrics
 from lanro.ownership import check_own_place, check_replaceable, check_separate
-from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.cluster import BACKENDS, ClusterError, address_value
 from lanro.runtime.run_dir import RunError
 from lanro.threads import torch_threads
 
@@ -102,7 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --policy: episodes in this process, or on Ray actors (pip install 'lanro[ray]')",
     )
     parser.add_argument(
-        "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
+        "--address",
+        type=address_value,
+        help="with --backend ray: the cluster (auto, local, host:port, ray://host:port; default: local "
+        "instance)",
     )
     parser.add_argument(
         "--workers",

@@ -9,6 +9,7 @@ workers (collection output) must be on a filesystem all nodes see.
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import os
 import socket
@@ -55,6 +56,19 @@ def split_address(address: str) -> tuple[str, int] | None:
     return host.strip("[]"), int(port)
 
 
+ADDRESS_FORMS = (
+    f"give auto (the cluster this machine joined), {LOCAL_ADDRESS} (a private instance), HOST:PORT (the "
+    "head's port, 6379 by default) or ray://HOST:PORT"
+)
+
+
+def address_value(text: str) -> str:
+    """An argparse type for ``--address``: one of the forms Ray can join (checked at parse time)."""
+    if text in ("auto", LOCAL_ADDRESS) or split_address(text) is not None:
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is not a cluster address: {ADDRESS_FORMS}")
+
+
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
     """Raise ClusterError at once when an explicit address does not accept connections (``ray.init``
     would otherwise retry for minutes), or when ``ray://`` lacks Ray Client's extra."""
@@ -67,10 +81,7 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
         raise ClusterError(f"--address {address}: write it as ray://HOST:PORT (Ray Client, port 10001)")
     if endpoint is None:
         if address not in ("auto", LOCAL_ADDRESS):
-            raise ClusterError(
-                f"--address {address}: give auto (the cluster this machine joined), {LOCAL_ADDRESS} (a "
-                "private instance), HOST:PORT (the head's port, 6379 by default) or ray://HOST:PORT"
-            )
+            raise ClusterError(f"--address {address}: {ADDRESS_FORMS}")
         return
     try:
         with socket.create_connection(endpoint, timeout=timeout):

@@ -41,7 +41,7 @@ from lanro.env.robot import ACTION_SIZE
 from lanro.hipss.checkpoint import CheckpointError
 from lanro.ownership import check_own_place, check_separate
 from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, Strategy
-from lanro.runtime.cluster import BACKENDS, ClusterError
+from lanro.runtime.cluster import BACKENDS, ClusterError, address_value
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.console import PROG, closing_lines, finished, resume_point, run_offline, run_online
 from lanro.train.dataset_source import check_trainable_together
@@ -181,7 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="rollout workers as local processes (default) or Ray actors, learner here",
     )
     online.add_argument(
-        "--address", help="with --backend ray: the cluster (auto, ray://host:port; default: local instance)"
+        "--address",
+        type=address_value,
+        help="with --backend ray: the cluster (auto, local, host:port, ray://host:port; default: local "
+        "instance)",
     )
     online.add_argument(
         "--epochs",
@@ -291,7 +294,7 @@ def sac_config(args: argparse.Namespace, offline: bool) -> SacConfig:
         alpha=args.alpha,
         target_entropy=target_entropy,
         critics=critic_count(args),
-        target_critics=args.target_critics or min(2, critic_count(args)),
+        target_critics=args.target_critics,
         one_hot=args.one_hot,
         bc_weight=bc,
         bc_normalise=args.bc_normalise,
