@@ -21,6 +21,7 @@ from lanro.commands import (
 )
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output
+from lanro.datasets.writer import check_new_dataset
 from lanro.env.language import Language
 from lanro.env.modes import Mode
 from lanro.env.policies import POLICY_NAMES
@@ -212,6 +213,8 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
         checkpoint=args.checkpoint,
         checkpoint_fingerprint=checkpoint_fingerprint(args.checkpoint) if args.checkpoint else None,
     )
+    if not args.resume:  # before the progress bar starts (the collection checks again under its lock)
+        check_new_dataset(Path(args.out), args.overwrite)
     counts = {"episodes": 0, "successes": 0}
     bar = progress_bar(config.episodes, "ep", f"collect {config.mode}")
 
