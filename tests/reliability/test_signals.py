@@ -92,7 +92,12 @@ def reference(tmp_path_factory) -> str:
 
 
 @pytest.mark.parametrize(
-    ("signum", "code", "word"), [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
+    ("signum", "code", "word"),
+    [
+        (signal.SIGINT, 130, "interrupted"),
+        # the same path with another signal: behind the slow marker, the default suite near its budget
+        pytest.param(signal.SIGTERM, 143, "terminated", marks=pytest.mark.slow),
+    ],
 )
 def test_a_signalled_collection_resumes_to_the_same_dataset(tmp_path, reference, signum, code, word):
     out = tmp_path / "ds"
