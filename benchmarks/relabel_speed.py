@@ -25,7 +25,7 @@ from lanro.collect.config import CollectConfig
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
-from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, RelabelConfig
+from lanro.hindsight.relabelling import PAPER_K, PAPER_STRATEGY, RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 SEED_EPISODES = 200

@@ -1,6 +1,6 @@
 """The layering of docs/architecture.md, enforced: every ``lanro`` import (at the top of a module or
-inside a function) goes down the layers or stays inside its own package, the one sideways step allowed
-is ``train -> relabel``, and no modules import each other in a circle."""
+inside a function) goes down the layers or stays inside its own package, with no sideways step between
+the stages, and no modules import each other in a circle."""
 
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ LAYERS: dict[str, int] = {
     "datasets": 2,
     "agent": 3,
     "hipss": 3,
+    "hindsight": 3,
     "runtime": 4,
     "collect": 5,
     "relabel": 5,
@@ -41,7 +42,6 @@ LAYERS: dict[str, int] = {
     "demo": 6,
     "entry": 6,
 }
-SIDEWAYS = {("train", "relabel")}  # the online trainer relabels with the relabel stage's core
 # the package itself registers the environment ids on import, as gymnasium users expect (docs/environment.md)
 ROOT_HOOKS = {("lanro", "lanro.env.registration")}
 
@@ -89,7 +89,7 @@ def violations(graph: dict[str, set[str]]) -> list[str]:
         here = part_of(module)
         for target in sorted(targets):
             there = part_of(target)
-            if here == there or (here, there) in SIDEWAYS or (module, target) in ROOT_HOOKS:
+            if here == there or (module, target) in ROOT_HOOKS:
                 continue
             if LAYERS[there] >= LAYERS[here] and not (LAYERS[here] == LAYERS[there] == 0):
                 found.append(f"{module} imports {target} ({here} may not use {there})")
@@ -183,4 +183,9 @@ def test_the_rule_catches_a_circle_within_a_part():
     graph = import_graph()
     graph["lanro.collect.config"] = graph["lanro.collect.config"] | {"lanro.collect.collector"}
     assert any("lanro.collect.config" in group for group in circles(graph))
-    assert violations({"lanro.train.online": {"lanro.relabel.core"}}) == []  # the one sideways step
+    assert violations({"lanro.train.online": {"lanro.hindsight.relabelling"}}) == []  # a library below
+
+
+def test_no_stage_imports_another_stage():
+    wrong = violations({"lanro.train.online": {"lanro.relabel.pipeline"}})
+    assert wrong == ["lanro.train.online imports lanro.relabel.pipeline (train may not use relabel)"]

@@ -121,7 +121,7 @@ def test_camera_frames_are_lerobot_images(tmp_path, hf_offline):
 
 
 def test_list_and_info_report_the_same_success_rate_for_a_relabelled_dataset(root, capsys):
-    from lanro.relabel.core import RelabelConfig
+    from lanro.hindsight.relabelling import RelabelConfig
     from lanro.relabel.pipeline import relabel_dataset
 
     relabel_dataset(LanroDataset(root / "cs-small"), root / "cs-heir", "heir", RelabelConfig())

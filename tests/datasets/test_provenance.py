@@ -21,7 +21,7 @@ from lanro.datasets.provenance import (
     recorded_mode,
 )
 from lanro.datasets.reader import LanroDataset
-from lanro.relabel.core import RelabelConfig
+from lanro.hindsight.relabelling import RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 
 CONTENT_KEYS = {"env_id", "env_kwargs", "mode", "num_objects", "vocabulary", "observation_size"}

@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanro.relabel.core import RelabelConfig, Strategy, candidate_steps
-from lanro.relabel.hindsight import Hindsight, relabelled_record
+from lanro.hindsight.records import Hindsight, relabelled_record
+from lanro.hindsight.relabelling import RelabelConfig, Strategy, candidate_steps
 from lanro.train.replay import EpisodeReplay, HindsightSampling
 from tests.train.test_replay import HINDSIGHT, episode
 

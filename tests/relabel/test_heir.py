@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig
+from lanro.hindsight.records import Hindsight, relabelled_record
+from lanro.hindsight.relabelling import REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig
 from lanro.relabel.heir import expert_hindsight
-from lanro.relabel.hindsight import Hindsight, relabelled_record
 
 GOAL = np.array([8, 7, 5, 6])  # "touch the red square" in the Default vocabulary
 HINDSIGHT = np.array([8, 7, 1, 6])  # "touch the blue square"

@@ -14,8 +14,8 @@ from lanro.datasets.provenance import dataset_metadata
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.env import LanroEnv
+from lanro.hindsight.relabelling import REWARD_ACHIEVED, REWARD_OTHER
 from lanro.relabel.cli import main
-from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER
 from tests.cli import exit_code
 from tests.conftest import MIXED_COLORSHAPE
 

@@ -10,6 +10,7 @@ from lanro.datasets import schema as s
 from lanro.datasets.reader import LanroDataset
 from lanro.env.language import Language
 from lanro.env.modes import Mode
+from lanro.hindsight.relabelling import RelabelConfig
 from lanro.hipss.augment import SymmetryAugmenter
 from lanro.hipss.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from lanro.hipss.grammar import COLOUR, names_own_goal, slot_mask
@@ -18,7 +19,6 @@ from lanro.hipss.model import HipssArchitecture, HipssModel
 from lanro.hipss.sequences import SequenceBatcher, contact_sequences, success_sequences
 from lanro.hipss.training import HipssTrainConfig, predict, train_hipss
 from lanro.relabel.cli import main
-from lanro.relabel.core import RelabelConfig
 from lanro.relabel.pipeline import relabel_dataset
 from tests.cli import exit_code
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanro.relabel.core import Strategy, candidate_steps, relabel_rewards, select_steps
+from lanro.hindsight.relabelling import Strategy, candidate_steps, relabel_rewards, select_steps
 
 
 def rng(seed=0):

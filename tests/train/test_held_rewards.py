@@ -8,7 +8,7 @@ import pytest
 
 from lanro.env import LanroEnv
 from lanro.env.policies import WrongObjectPolicy
-from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig, Strategy
+from lanro.hindsight.relabelling import REWARD_ACHIEVED, REWARD_OTHER, RelabelConfig, Strategy
 from lanro.runtime.rollout import rollout
 from lanro.train.replay import EpisodeReplay, HindsightSampling
 

@@ -11,8 +11,8 @@ import pytest
 
 from lanro.agent.lcsac import LcsacAgent
 from lanro.datasets.reader import LanroDataset
+from lanro.hindsight.relabelling import REWARD_ACHIEVED, REWARD_OTHER, kept_by_gate
 from lanro.hipss.checkpoint import load_checkpoint
-from lanro.relabel.core import REWARD_ACHIEVED, REWARD_OTHER, kept_by_gate
 from lanro.runtime.run_dir import RunDirectory
 from lanro.train import online
 from lanro.train.hipss_companion import HipssCompanion

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.core import RelabelConfig, Strategy
+from lanro.hindsight.relabelling import RelabelConfig, Strategy
 from lanro.train.replay import EpisodeReplay, HindsightSampling, load_replay, save_replay
 
 GOAL, HINDSIGHT = np.array([8, 7, 5, 6]), np.array([8, 7, 1, 6])

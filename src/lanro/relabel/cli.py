@@ -27,13 +27,7 @@ from lanro.datasets.provenance import check_not_relabelled
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.devices import add_device_argument
-from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
-from lanro.hipss.metrics import format_metrics, instruction_metrics
-from lanro.hipss.sequences import SequenceBatcher, success_sequences
-from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
-from lanro.ownership import check_own_place, check_replaceable, check_separate
-from lanro.progress import progress_bar
-from lanro.relabel.core import (
+from lanro.hindsight.relabelling import (
     DEFAULT_K,
     DEFAULT_STRATEGY,
     PAPER_K,
@@ -44,6 +38,12 @@ from lanro.relabel.core import (
     RelabelConfig,
     Strategy,
 )
+from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
+from lanro.hipss.metrics import format_metrics, instruction_metrics
+from lanro.hipss.sequences import SequenceBatcher, success_sequences
+from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
+from lanro.ownership import check_own_place, check_replaceable, check_separate
+from lanro.progress import progress_bar
 from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
 from lanro.threads import torch_threads
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
-from lanro.relabel.core import kept_by_gate
-from lanro.relabel.hindsight import Hindsight
+from lanro.hindsight.records import Hindsight
+from lanro.hindsight.relabelling import kept_by_gate
 
 
 def expert_hindsight(

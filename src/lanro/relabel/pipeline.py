@@ -18,14 +18,14 @@ from lanro.datasets import schema as s
 from lanro.datasets.provenance import dataset_metadata, parent
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
+from lanro.hindsight.records import Hindsight, relabelled_record
+from lanro.hindsight.relabelling import RelabelConfig
 from lanro.hipss.checkpoint import HipssCheckpoint
 from lanro.hipss.grammar import names_own_goal
 from lanro.hipss.metrics import instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, contact_sequences
 from lanro.hipss.training import predict
-from lanro.relabel.core import RelabelConfig
 from lanro.relabel.heir import expert_hindsight
-from lanro.relabel.hindsight import Hindsight, relabelled_record
 
 HEIR, HIPSS = "heir", "hipss"
 METHODS = (HEIR, HIPSS)

@@ -38,9 +38,9 @@ from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.reach import MAX_OBJECTS
 from lanro.env.robot import ACTION_SIZE
+from lanro.hindsight.relabelling import PAPER_K, PAPER_STRATEGY, Strategy
 from lanro.hipss.checkpoint import CheckpointError
 from lanro.ownership import check_own_place, check_separate
-from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, Strategy
 from lanro.runtime.cluster import BACKENDS, ClusterError, address_value
 from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.train.console import PROG, closing_lines, finished, resume_point, run_offline, run_online

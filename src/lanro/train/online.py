@@ -35,9 +35,9 @@ from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
 from lanro.env.registration import paper_env_id
 from lanro.env.robot import ACTION_SIZE
+from lanro.hindsight.relabelling import PAPER_K, PAPER_STRATEGY, RelabelConfig, Strategy, kept_by_gate
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.hipss.training import HipssTrainConfig
-from lanro.relabel.core import PAPER_K, PAPER_STRATEGY, RelabelConfig, Strategy, kept_by_gate
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers

@@ -1,5 +1,5 @@
 """An episode replay buffer for the online trainer, with hindsight relabelling on copies at sampling
-time (the online caller of :mod:`lanro.relabel.core`): stored transitions are never modified.
+time (the online caller of :mod:`lanro.hindsight.relabelling`): stored transitions are never modified.
 
 Transitions live in preallocated arrays; episodes are stored contiguously and the oldest are evicted
 first once ``capacity`` transitions are held. Each episode may carry a hindsight instruction (the
@@ -18,7 +18,7 @@ import numpy as np
 from lanro.agent.batch import Batch
 from lanro.datasets.episode import NO_STEP, EpisodeRecord
 from lanro.env.language import INSTRUCTION_LENGTH
-from lanro.relabel.core import (
+from lanro.hindsight.relabelling import (
     STEPS_STREAM,
     RelabelConfig,
     episode_rng,

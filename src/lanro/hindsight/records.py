@@ -1,5 +1,5 @@
 """Turn one source episode and a hindsight instruction into a new episode of relabelled transitions
-(the dataset caller of :mod:`lanro.relabel.core`).
+(the dataset caller of :mod:`lanro.hindsight.relabelling`).
 
 Both HEIR and HIPSS end here; they differ only in where the instruction and the step come from. The
 source record is never modified: every array of the result is a fresh copy.
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lanro.datasets.episode import EpisodeRecord
-from lanro.relabel.core import (
+from lanro.hindsight.relabelling import (
     STEPS_STREAM,
     RelabelConfig,
     episode_rng,
