@@ -6,7 +6,7 @@ lanro-gym do), so ``gym.make("PandaNLReach2ColorShape-v0")`` works after ``impor
 PyBullet loads when an environment is made.
 """
 
-from lanro.atomic import signals_deferred
+from lanro.stopping import signals_deferred
 from lanro.version import __version__
 
 # Ctrl-C is held back while gymnasium (and numpy) load: an interrupt inside numpy's C initialisation

@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
-import threading
 import uuid
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 from lanro.ownership import ReplaceRefused
+from lanro.stopping import signals_deferred
 
 WRITING, REPLACED = "writing", "replaced"
 
@@ -27,35 +25,6 @@ WRITING, REPLACED = "writing", "replaced"
 def temporary_sibling(target: Path, kind: str = WRITING) -> Path:
     """A fresh hidden name next to ``target`` (same filesystem, so renames are atomic)."""
     return target.parent / f".{target.name}.{kind}-{uuid.uuid4().hex[:8]}"
-
-
-@contextmanager
-def signals_deferred() -> Iterator[None]:
-    """Hold Ctrl-C and SIGTERM back for the block (they are delivered right after it), so that a pair
-    of renames is never split by an interrupt.
-
-    Blocking them in this thread is not enough: the kernel hands a signal to any thread that does not
-    block it (a progress bar's monitor, a queue's feeder, torch's workers), and CPython then runs the
-    Python handler in this thread all the same. So the handlers also only note the signal while the
-    block runs, and each noted signal is raised again, once, after it."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = (signal.SIGINT, signal.SIGTERM)
-    noted: list[int] = []
-    handlers = {}
-    for signum in held:
-        if callable(signal.getsignal(signum)):  # a Python handler; the OS defaults only need the mask
-            handlers[signum] = signal.signal(signum, lambda received, frame: noted.append(received))
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        for signum, handler in handlers.items():
-            signal.signal(signum, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # what the mask held goes to the handlers
-        for signum in dict.fromkeys(noted):
-            signal.raise_signal(signum)
 
 
 def replace_directory(tmp: Path, target: Path) -> None:

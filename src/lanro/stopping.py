@@ -17,6 +17,10 @@ KeyboardInterrupt went unhandled", that no later ``except`` clears; run as ``pyt
 interpreter then kills itself with SIGINT at exit, so the parent process sees it killed by signal 2
 rather than exiting with the command's code 130. :func:`forget_unhandled_interrupt`
 clears that flag once the command has handled its stop.
+
+The other way round, some steps must not be split by a stop at all (a pair of renames that swaps a
+finished directory in, a library's loading): :func:`signals_deferred` holds Ctrl-C and SIGTERM back
+for such a block and delivers them right after it.
 """
 
 from __future__ import annotations
@@ -101,3 +105,32 @@ def forget_unhandled_interrupt() -> None:
     3.13; elsewhere it is a no-op).
     """
     exec("pass")  # a constant statement, evaluated for its side effect on the flag
+
+
+@contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back for the block (they are delivered right after it), so that a pair
+    of renames is never split by an interrupt.
+
+    Blocking them in this thread is not enough: the kernel hands a signal to any thread that does not
+    block it (a progress bar's monitor, a queue's feeder, torch's workers), and CPython then runs the
+    Python handler in this thread all the same. So the handlers also only note the signal while the
+    block runs, and each noted signal is raised again, once, after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = (signal.SIGINT, signal.SIGTERM)
+    noted: list[int] = []
+    handlers = {}
+    for signum in held:
+        if callable(signal.getsignal(signum)):  # a Python handler; the OS defaults only need the mask
+            handlers[signum] = signal.signal(signum, lambda received, frame: noted.append(received))
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # what the mask held goes to the handlers
+        for signum in dict.fromkeys(noted):
+            signal.raise_signal(signum)

@@ -22,7 +22,7 @@ def _run(prog: str, module: str) -> int:
         # the command's libraries load (it arrives right after): an interrupt inside numpy's or
         # torch's C initialisation would leave them half-initialised and fail with another error than
         # KeyboardInterrupt
-        from lanro.atomic import signals_deferred
+        from lanro.stopping import signals_deferred
 
         with signals_deferred():
             command = importlib.import_module(module)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from lanro.atomic import signals_deferred
+from lanro.stopping import signals_deferred
 
 ENV = {**os.environ, "LANRO_NO_PROGRESS": "1"}
 
