@@ -11,10 +11,10 @@ from pathlib import Path
 from lanro.commands import given_options
 from lanro.eval.cli import main as evaluate
 from lanro.runtime.run_dir import INPUT_FINGERPRINTS
-from lanro.train.cli import build_parser, check_options, new_config, offline_config
+from lanro.train.arguments import build_parser, check_options
 from lanro.train.cli import main as train
-from lanro.train.offline import OfflineConfig
-from lanro.train.online import OnlineConfig
+from lanro.train.config import OfflineConfig, OnlineConfig
+from lanro.train.run_settings import new_config, offline_config
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}  # the grid's methods: lanro-train --hindsight
 MODES = ("default", "color", "shape", "colorshape")

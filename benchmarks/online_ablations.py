@@ -26,7 +26,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from grid_cells import METHODS, MODES, final_evaluation, run_cell
 from grid_tables import mean_interval
-from lanro.train.online import HINDSIGHT_MODES
+from lanro.train.config import HINDSIGHT_MODES
 from results_files import RESULTS as ALL_RESULTS
 from results_files import keep
 

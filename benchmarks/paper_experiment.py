@@ -48,7 +48,7 @@ from grid_tables import (
 )
 from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
-from lanro.train.offline import OFFLINE_BC_WEIGHT
+from lanro.train.config import OFFLINE_BC_WEIGHT
 from results_files import RESULTS, keep, kept
 
 STEPS_PER_EPISODE = 50

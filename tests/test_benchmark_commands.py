@@ -11,7 +11,8 @@ import pytest
 from lanro.commands import given_options
 from lanro.datasets.reader import LanroDataset
 from lanro.hipss.checkpoint import load_checkpoint
-from lanro.train.cli import build_parser, check_options, new_config
+from lanro.train.arguments import build_parser, check_options
+from lanro.train.run_settings import new_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import grid_cells

@@ -15,7 +15,7 @@ from lanro.datasets.cli import build_parser as data_parser
 from lanro.demo import build_parser as demo_parser
 from lanro.eval.cli import build_parser as eval_parser
 from lanro.relabel.cli import build_parser as relabel_parser
-from lanro.train.cli import build_parser as train_parser
+from lanro.train.arguments import build_parser as train_parser
 
 SCRIPTS = ["lanro-collect", "lanro-data", "lanro-relabel", "lanro-train", "lanro-eval", "lanro-demo"]
 

@@ -11,8 +11,8 @@ from lanro.agent.lcsac import cloning_loss
 from lanro.datasets.reader import LanroDataset
 from lanro.relabel.cli import main as relabel
 from lanro.train.cli import main as train
+from lanro.train.config import OfflineConfig
 from lanro.train.dataset_source import DatasetSource
-from lanro.train.offline import OfflineConfig
 
 OFFLINE = ["--steps", "40", "--eval-every", "40", "--eval-episodes", "2", "--batch-size", "128"]
 

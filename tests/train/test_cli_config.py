@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from lanro.train.cli import build_parser, new_config
+from lanro.train.arguments import build_parser
+from lanro.train.run_settings import new_config
 
 
 def resolved(*argv: str):

@@ -9,14 +9,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lanro.agent.lcsac import LcsacAgent
+from lanro.agent.lcsac import LcsacAgent, SacConfig
 from lanro.datasets.reader import LanroDataset
 from lanro.hindsight.relabelling import REWARD_ACHIEVED, REWARD_OTHER, kept_by_gate
 from lanro.hipss.checkpoint import load_checkpoint
 from lanro.runtime.run_dir import RunDirectory
 from lanro.train import online
+from lanro.train.config import OnlineConfig
 from lanro.train.hipss_companion import HipssCompanion
-from lanro.train.online import OnlineConfig, train_online
+from lanro.train.online import train_online
 from lanro.train.replay import EpisodeReplay
 
 BATCH, RATIO = 64, 0.25
@@ -36,7 +37,7 @@ def small(hindsight: str, prefill: str, epochs: int = 1) -> OnlineConfig:
         replay_size=20_000,
         relabel_ratio=RATIO,
         prefill=(prefill,),
-        sac=online.SacConfig(batch_size=BATCH),
+        sac=SacConfig(batch_size=BATCH),
     )
 
 

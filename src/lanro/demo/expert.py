@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from lanro.env import LanroEnv, Mode
+from lanro.env.core import EPISODE_STEPS
 from lanro.env.policies import make_policy
 
 
@@ -20,6 +21,8 @@ def run_expert(mode: Mode, episodes: int, seed: int) -> tuple[int, int]:
             done = terminated or truncated
         successes += bool(info["is_success"])
         mark = "success" if info["is_success"] else "failure"
-        print(f"  {mode.value:<10} episode {episode}: {env.instruction!r:<30} -> {mark} at step 50")
+        print(
+            f"  {mode.value:<10} episode {episode}: {env.instruction!r:<30} -> {mark} at step {EPISODE_STEPS}"
+        )
     env.close()
     return successes, episodes

@@ -14,6 +14,10 @@ import numpy as np
 from lanro.env.language import SHAPE_SYNONYMS, Language
 from lanro.hipss.grammar import ARTICLE, COLOUR, SHAPE, VERB, slot_mask
 
+# the held-out meaning accuracy a HIPSS model must reach before its labels are used, offline
+# (lanro-relabel --gate) and online (lanro-train --hipss-gate): the paper's 0.7
+MEANING_GATE = 0.7
+
 CANONICAL_SHAPE = {synonym: word for word, synonyms in SHAPE_SYNONYMS.items() for synonym in synonyms}
 
 

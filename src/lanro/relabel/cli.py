@@ -39,7 +39,7 @@ from lanro.hindsight.relabelling import (
     Strategy,
 )
 from lanro.hipss.checkpoint import CheckpointError, HipssCheckpoint, load_checkpoint, save_checkpoint
-from lanro.hipss.metrics import format_metrics, instruction_metrics
+from lanro.hipss.metrics import MEANING_GATE, format_metrics, instruction_metrics
 from lanro.hipss.sequences import SequenceBatcher, success_sequences
 from lanro.hipss.training import HipssTrainConfig, TrainedHipss, predict, train_hipss
 from lanro.ownership import check_own_place, check_replaceable, check_separate
@@ -47,7 +47,6 @@ from lanro.progress import progress_bar
 from lanro.relabel.pipeline import HEIR, HIPSS, METHODS, relabel_dataset
 from lanro.threads import torch_threads
 
-DEFAULT_GATE = 0.7
 PROG = "lanro-relabel"
 
 
@@ -151,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--gate",
         "--hipss-gate",
         type=probability,
-        default=DEFAULT_GATE,
+        default=MEANING_GATE,
         help="held-out free-running meaning accuracy the model needs before it relabels",
     )
     hipss.add_argument("--force", action="store_true", help="relabel even when the model misses the gate")

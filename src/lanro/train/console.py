@@ -9,10 +9,12 @@ import time
 import torch
 
 from lanro.datasets.reader import LanroDataset
+from lanro.env.core import EPISODE_STEPS
 from lanro.progress import progress_bar
 from lanro.runtime.run_dir import RunDirectory
-from lanro.train.offline import OfflineConfig, train_offline
-from lanro.train.online import OnlineConfig, train_online
+from lanro.train.config import OfflineConfig, OnlineConfig
+from lanro.train.offline import train_offline
+from lanro.train.online import train_online
 
 PROG = "lanro-train"
 
@@ -50,7 +52,7 @@ def run_online(
     device: torch.device | None = None,
 ) -> dict:
     """Online training with a progress bar over environment steps."""
-    per_epoch = config.cycles * max(config.workers, 1) * config.episodes_per_worker * 50
+    per_epoch = config.cycles * max(config.workers, 1) * config.episodes_per_worker * EPISODE_STEPS
     bar = progress_bar(config.epochs * per_epoch, "step", f"train online {config.mode}")
     state_seen = {"steps": run.progress()["env_steps"] if resume and run.has_checkpoint() else 0}
     bar.update(state_seen["steps"])

@@ -17,7 +17,7 @@ from lanro.datasets.episode import NO_STEP
 from lanro.env.language import INSTRUCTION_LENGTH, Language
 from lanro.env.layout import ObservationLayout
 from lanro.hipss.grammar import names_own_goal
-from lanro.hipss.metrics import instruction_metrics
+from lanro.hipss.metrics import MEANING_GATE, instruction_metrics
 from lanro.hipss.model import HipssModel
 from lanro.hipss.sequences import SequenceBatcher, Sequences
 from lanro.hipss.training import HipssTrainConfig, predict, train_on_sequences
@@ -35,7 +35,7 @@ class HipssCompanion:
 
     language: Language
     layout: ObservationLayout
-    gate: float = 0.7
+    gate: float = MEANING_GATE
     config: HipssTrainConfig = field(default_factory=lambda: HipssTrainConfig(epochs=20, patience=20))
     model: HipssModel | None = None
     active: bool = False

@@ -4,65 +4,22 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes, check_bc_on
+from lanro.agent.lcsac import LcsacAgent, Sizes
 from lanro.agent.policy import AgentPolicy
 from lanro.datasets.provenance import Environment
 from lanro.datasets.reader import LanroDataset
 from lanro.env import LanroEnv
 from lanro.runtime.evaluation import evaluate
-from lanro.runtime.run_dir import INPUT_FINGERPRINTS, RunDirectory
+from lanro.runtime.run_dir import RunDirectory
 from lanro.runtime.seeds import evaluation_seeds
 from lanro.threads import torch_threads
+from lanro.train.config import OfflineConfig
 from lanro.train.dataset_source import DatasetSource
-
-# behaviour cloning's weight offline: of the order of |Q| (about 40 here), so that imitating the achieving
-# transitions grounds the words (docs/training.md#behaviour-cloning-offline)
-OFFLINE_BC_WEIGHT = 100.0
-OFFLINE_BC_ON = "achieving"  # offline, only transitions that achieve their instruction are imitated
-BC_ON_BEFORE_ITS_OPTION = "all"  # what runs recorded before bc_on was a setting imitated
-
-
-@dataclass(frozen=True)
-class OfflineConfig:
-    """What ``lanro-train --offline`` runs."""
-
-    datasets: tuple[str, ...]
-    # offline learning on a 1,000-episode dataset peaks within a few thousand updates and then falls
-    # (docs/results.md#offline-defaults); a larger dataset can take more with --steps
-    steps: int = 5_000
-    eval_every: int = 1_000
-    eval_episodes: int = 20
-    seed: int = 0
-    threads: int = 1  # a second thread collapses when another core is busy (docs/benchmarks.md)
-    relabel_ratio: float | None = None  # share of relabelled transitions per batch (None: uniform)
-    mode: str | None = None  # the datasets' mode, recorded for labels (lanro-eval --compare)
-    # which transitions behaviour cloning imitates: "all", or "achieving" (those of episodes that achieve
-    # their instruction: the successful episodes and every relabelled transition)
-    bc_on: str = OFFLINE_BC_ON
-    sac: SacConfig = field(default_factory=lambda: SacConfig(bc_weight=OFFLINE_BC_WEIGHT))
-
-    def __post_init__(self) -> None:
-        check_bc_on(self.bc_on)
-
-    def as_dict(self) -> dict:
-        """JSON-ready, for the run's config.json."""
-        return {"trainer": "offline", **asdict(self), "datasets": list(self.datasets)}
-
-    @classmethod
-    def from_dict(cls, payload: dict) -> OfflineConfig:
-        """Inverse of :meth:`as_dict`; a run recorded before ``bc_on`` was a setting cloned every
-        transition, and is read so, whatever today's default."""
-        fields = {
-            k: v for k, v in payload.items() if k not in ("trainer", "sac", "datasets", INPUT_FINGERPRINTS)
-        }
-        fields.setdefault("bc_on", BC_ON_BEFORE_ITS_OPTION)
-        return cls(datasets=tuple(payload["datasets"]), sac=SacConfig.from_dict(payload["sac"]), **fields)
 
 
 def eval_env(environment: Environment) -> LanroEnv:

@@ -17,150 +17,38 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from lanro.agent.checkpoint import load_agent, save_agent
-from lanro.agent.lcsac import LcsacAgent, SacConfig, Sizes, check_bc_on
+from lanro.agent.lcsac import LcsacAgent, Sizes
 from lanro.datasets import schema as s
 from lanro.datasets.episode import NO_STEP
-from lanro.datasets.provenance import Environment, check_matches, dataset_metadata
+from lanro.datasets.provenance import check_matches, dataset_metadata
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import DatasetWriter
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
-from lanro.env.registration import paper_env_id
 from lanro.env.robot import ACTION_SIZE
-from lanro.hindsight.relabelling import PAPER_K, PAPER_STRATEGY, RelabelConfig, Strategy, kept_by_gate
+from lanro.hindsight.relabelling import kept_by_gate
 from lanro.hipss.checkpoint import load_checkpoint, save_checkpoint
 from lanro.hipss.training import HipssTrainConfig
-from lanro.runtime.cluster import check_backend
 from lanro.runtime.evaluation import EvalResult
 from lanro.runtime.ray_workers import RayRolloutWorkers
-from lanro.runtime.run_dir import INPUT_FINGERPRINTS, RunDirectory, RunError
+from lanro.runtime.run_dir import RunDirectory, RunError
 from lanro.runtime.seeds import episode_seed, evaluation_seeds
 from lanro.runtime.shards import load_shard, save_shard, shard_has_objects, shard_path
 from lanro.runtime.workers import PolicySnapshot, RolloutWorkers
 from lanro.threads import torch_threads
+from lanro.train.config import OnlineConfig
 from lanro.train.hipss_companion import HipssCompanion
 from lanro.train.replay import EpisodeReplay, HindsightSampling, RelabelRows, load_replay, save_replay
 
-HINDSIGHT_MODES = ("none", "heir", "hipss", "heir+hipss")
 RECORD_SHARDS = "record-shards"
-
-
-# online, the temperature steers towards entropy 0 rather than SAC's usual -|A|: measured to keep the
-# harder modes exploring (docs/results.md, the target entropy); offline and the paper's preset keep -|A|
-ONLINE_TARGET_ENTROPY = 0.0
-
-
-@dataclass(frozen=True)
-class OnlineConfig:
-    """What ``lanro-train --online`` runs (defaults: what learns well on a 2-core machine)."""
-
-    mode: str = "default"
-    num_objects: int = 2
-    hindsight: str = "none"
-    hindsight_prob: float = 0.25  # the paper's share of episodes that can give the expert signal
-    workers: int = 2
-    epochs: int = 10  # 400,000 env steps: a quarter of the paper's Default budget
-    cycles: int = 25
-    episodes_per_worker: int = 16  # many episodes between updates (docs/results.md, the ablations)
-    updates_per_cycle: int = 120  # 4x the paper's updates per env step
-    eval_episodes: int = 20
-    replay_size: int = 1_000_000
-    strategy: str = PAPER_STRATEGY.value  # online the paper's; lanro-relabel's default is final, k 50
-    k: int = PAPER_K
-    relabel_ratio: float = 0.25
-    relabel_share: str = "fixed"  # always relabel_ratio of a batch (the authors'), or "capped"
-    relabel_reward: str = "signal"  # or "held": also reward the steps where the relabelled goal holds
-    n_step: int = 1  # m-step returns of up to this many steps (1: one-step SAC, the paper's)
-    hipss_gate: float = 0.7
-    # which transitions the behaviour cloning of --bc-weight imitates: "all", or "achieving" (those of
-    # episodes that achieve their instruction and every relabelled one: self-imitation)
-    bc_on: str = "all"
-    prefill: tuple[str, ...] = ()
-    record: str | None = None
-    seed: int = 0
-    threads: int = 1  # env workers share the cores: more learner threads spin-wait and collapse
-    backend: str = "local"  # rollout workers as local processes or as Ray actors
-    address: str | None = None  # with backend "ray": the cluster (None: a private local instance)
-    sac: SacConfig = field(default_factory=lambda: SacConfig(target_entropy=ONLINE_TARGET_ENTROPY))
-
-    def __post_init__(self) -> None:
-        if self.hindsight not in HINDSIGHT_MODES:
-            raise ValueError(f"--hindsight {self.hindsight!r}: choose one of {', '.join(HINDSIGHT_MODES)}")
-        Mode.parse(self.mode)
-        Strategy.parse(self.strategy)
-        for name in (
-            "epochs",
-            "cycles",
-            "episodes_per_worker",
-            "eval_episodes",
-            "replay_size",
-            "threads",
-            "n_step",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
-        self.sampling()  # refuses an unknown share or reward rule
-        check_bc_on(self.bc_on)
-        if self.workers < 0:
-            raise ValueError("--workers must be 0 (roll out in the learner) or more")
-        check_backend(self.backend)
-        if self.backend == "ray" and self.workers < 1:
-            raise ValueError("--backend ray needs --workers 1 or more (the Ray actors)")
-
-    def sampling(self) -> HindsightSampling:
-        """How relabelled transitions enter this run's batches."""
-        return HindsightSampling(
-            RelabelConfig(self.strategy, self.k, reward_rule=self.relabel_reward),
-            self.relabel_ratio,
-            share=self.relabel_share,
-        )
-
-    @property
-    def uses_expert(self) -> bool:
-        """Whether the expert signal feeds relabelling."""
-        return self.hindsight in ("heir", "heir+hipss")
-
-    @property
-    def uses_hipss(self) -> bool:
-        """Whether HIPSS is trained alongside."""
-        return self.hindsight in ("hipss", "heir+hipss")
-
-    def env_kwargs(self) -> dict:
-        """Keyword arguments of the training environment. A HIPSS run without HEIR records every expert
-        signal, only to measure HIPSS's labels against the expert's words; relabelling never reads it."""
-        recorded = self.hindsight_prob if self.uses_expert else (1.0 if self.uses_hipss else 0.0)
-        return {
-            "mode": Mode.parse(self.mode).value,
-            "num_objects": self.num_objects,
-            "hindsight_prob": recorded,
-        }
-
-    def environment(self) -> Environment:
-        """The environment the run's episodes are recorded in (for ``--record`` and ``--prefill``)."""
-        env_id = paper_env_id(Mode.parse(self.mode), hindsight=self.env_kwargs()["hindsight_prob"] > 0)
-        return Environment.build(env_id, self.env_kwargs(), self.mode, self.num_objects)
-
-    def as_dict(self) -> dict:
-        """JSON-ready, for the run's config.json."""
-        return {"trainer": "online", **asdict(self), "prefill": list(self.prefill)}
-
-    @classmethod
-    def from_dict(cls, payload: dict) -> OnlineConfig:
-        """Inverse of :meth:`as_dict`."""
-        fields = {
-            k: v for k, v in payload.items() if k not in ("trainer", "sac", "prefill", INPUT_FINGERPRINTS)
-        }
-        return cls(
-            prefill=tuple(payload.get("prefill", ())), sac=SacConfig.from_dict(payload["sac"]), **fields
-        )
 
 
 @dataclass
