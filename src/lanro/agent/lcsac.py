@@ -3,7 +3,8 @@
 The update takes a :class:`Batch` and knows nothing about where it came from (replay buffer, dataset,
 relabelling). It is the simultaneous SAC update of the original SAC implementation: the critic loss
 (soft Bellman target from the target critics), the actor loss (through the critics as they are before
-this update's step) and the temperature loss (towards the target entropy -|A|, when auto-tuned) are
+this update's step) and the temperature loss (towards the configured target entropy, when auto-tuned:
+SAC's usual -|A| by default, 0 in the online trainer) are
 computed from the same forward pass and stepped together; then every ``target_every`` updates a soft
 target update by ``tau``. The temperature used in an update is the one the previous update tuned.
 

@@ -11,6 +11,9 @@ import json
 from collections.abc import Iterable
 
 import numpy as np
+import pyarrow as pa
+
+from lanro.datasets import schema as s
 
 FINGERPRINT_LENGTH = 16  # hex characters shown to users and stored in metadata
 
@@ -36,3 +39,15 @@ def dataset_fingerprint(content: dict, episode_digests: Iterable[bytes], episode
         digest.update(item)
     digest.update(episode_facts)
     return digest.hexdigest()[:FINGERPRINT_LENGTH]
+
+
+def facts_bytes(table: pa.Table) -> bytes:
+    """Canonical bytes of the facts table, for the fingerprint."""
+    parts = []
+    for name in s.EPISODE_COLUMNS:
+        values = table.column(name).to_pylist()
+        if name in s.EPISODE_TEXT_COLUMNS:
+            parts.append("\0".join(values).encode())
+        else:
+            parts.append(np.asarray(values, dtype=np.int64).tobytes())
+    return b"".join(parts)

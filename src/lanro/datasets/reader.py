@@ -3,49 +3,25 @@ transitions; every directory is validated against the format first, errors namin
 
 from __future__ import annotations
 
-import json
-import re
 from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
-from lanro.datasets import integrity
+from lanro.datasets import integrity, validation
 from lanro.datasets import schema as s
 from lanro.datasets.columns import columns_record, decode_png
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
+from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest, facts_bytes
 from lanro.datasets.metadata import check_info, check_lanro_meta, check_stats
 from lanro.datasets.provenance import Environment
-from lanro.datasets.writer import facts_bytes
+from lanro.datasets.validation import REQUIRED_FILES, read_json, read_parquet
 from lanro.env.language import Language
 from lanro.env.layout import ObservationLayout
 from lanro.env.modes import Mode
-
-REQUIRED_FILES = (s.INFO_PATH, s.STATS_PATH, s.TASKS_PATH, s.LANRO_META_PATH, s.LANRO_EPISODES_PATH)
-DATA_FILE = re.compile(r"^data/chunk-\d{3}/file-\d{3}\.parquet$")
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise DatasetError(
-            f"{path} is not readable JSON ({error}): the dataset is damaged, re-create it"
-        ) from None
-
-
-def _read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
-    try:
-        return pq.read_table(path, columns=columns, memory_map=True)
-    except (OSError, pa.ArrowException) as error:
-        raise DatasetError(
-            f"{path} is not a readable parquet file ({error}): the dataset is damaged"
-        ) from None
 
 
 def column_to_numpy(column: pa.ChunkedArray, feature: dict) -> np.ndarray:
@@ -80,7 +56,7 @@ class LanroDataset:
                     f"{self.path / relative} is missing: {self.path} is not a complete LANRO dataset"
                 )
         meta_path = self.path / s.LANRO_META_PATH
-        self.meta = _read_json(meta_path)
+        self.meta = read_json(meta_path)
         lanro_version = self.meta.get("lanro_format_version") if isinstance(self.meta, dict) else None
         if lanro_version not in s.READABLE_FORMAT_VERSIONS:
             raise DatasetError(
@@ -101,137 +77,23 @@ class LanroDataset:
                     integrity.check_file(self.path, name, record)
                     self._verified.add(name)
         check_lanro_meta(self.meta, meta_path)
-        self.info = _read_json(self.path / s.INFO_PATH)
+        self.info = read_json(self.path / s.INFO_PATH)
         self.shapes = check_info(self.info, self.path / s.INFO_PATH)
         self.features: dict[str, dict] = self.info["features"]
         self.num_frames = int(self.info["total_frames"])
         self.num_episodes = int(self.info["total_episodes"])
         self.layout()  # the observation size must be the mode's
-        check_stats(_read_json(self.path / s.STATS_PATH), self.path / s.STATS_PATH, self.features)
-        self._check_data_files()
-        self._check_tasks()
-        self._check_facts()
-        self._check_lerobot_episodes()
+        check_stats(read_json(self.path / s.STATS_PATH), self.path / s.STATS_PATH, self.features)
+        self.data_files = validation.data_files(self.path, self.features, self.num_frames)
+        self.tasks = validation.tasks(self.path, self.info, self.language(), self.content["mode"])
+        self._facts_table = validation.facts_table(self.path, self.num_episodes, self.num_frames)
+        self.episodes = validation.episode_facts(
+            self._facts_table, self.path, self.content["mode"], self.num_frames
+        )
+        self._episode_tasks = validation.lerobot_episode_tasks(
+            self.path, self.num_episodes, self.episodes["length"], self.episode_bounds
+        )
         self._column_cache: dict[str, np.ndarray] = {}
-
-    def _check_data_files(self) -> None:
-        expected = s.data_schema(self.features)
-        self.data_files = sorted((self.path / "data").glob("*/*.parquet"))
-        if not self.data_files:
-            raise DatasetError(f"{self.path / 'data'} holds no parquet files: the dataset is incomplete")
-        frames = 0
-        for file in self.data_files:
-            if not DATA_FILE.match(file.relative_to(self.path).as_posix()):
-                raise DatasetError(f"{file} is not named as LeRobot names data files: the dataset is damaged")
-            try:
-                metadata = pq.read_metadata(file)
-                file_schema = pq.read_schema(file)
-            except (OSError, pa.ArrowException) as error:
-                raise DatasetError(
-                    f"{file} is not a readable parquet file ({error}): the dataset is damaged"
-                ) from None
-            names = [f.name for f in file_schema]
-            if names != expected.names:
-                raise DatasetError(
-                    f"{file} has columns {names}, expected {expected.names}: "
-                    "not a LANRO dataset of this version"
-                )
-            for field in expected:
-                found = file_schema.field(field.name).type
-                if found != field.type and not self._pandas_list(found, field.type):
-                    raise DatasetError(
-                        f"{file}: column {field.name} has type {found}, expected {field.type}: "
-                        "the dataset was rewritten with other types, re-create it"
-                    )
-            frames += metadata.num_rows
-        if frames != self.num_frames:
-            raise DatasetError(
-                f"{self.path / 'data'} holds {frames} frames but {self.path / s.INFO_PATH} "
-                f"says {self.num_frames}: the dataset is damaged"
-            )
-
-    @staticmethod
-    def _pandas_list(found: pa.DataType, expected: pa.DataType) -> bool:
-        """Variable-size lists of the right item type (LeRobot's own writer, via pandas)."""
-        return (
-            pa.types.is_fixed_size_list(expected)
-            and (pa.types.is_list(found) or pa.types.is_large_list(found))
-            and found.value_type == expected.value_type
-        )
-
-    def _check_tasks(self) -> None:
-        table = _read_parquet(self.path / s.TASKS_PATH)
-        where = self.path / s.TASKS_PATH
-        if "__index_level_0__" not in table.column_names or "task_index" not in table.column_names:
-            raise DatasetError(f"{where} lacks the task strings or their indices: the dataset is damaged")
-        self.tasks: list[str] = table.column("__index_level_0__").to_pylist()
-        indices = table.column("task_index").to_pylist()
-        if (
-            indices != list(range(len(self.tasks)))
-            or len(self.tasks) != self.info["total_tasks"]
-            or not all(isinstance(task, str) for task in self.tasks)
-        ):
-            raise DatasetError(
-                f"{where} does not list the {self.info['total_tasks']} tasks of info.json in order: "
-                "the dataset is damaged"
-            )
-        language = self.language()
-        sentences = set(language.all_sentences())
-        foreign = [task for task in self.tasks if task not in sentences]
-        if foreign:
-            raise DatasetError(
-                f"{where}: {foreign[0]!r} is not an instruction of mode {self.content['mode']}: "
-                "the tasks file belongs to another dataset"
-            )
-
-    def _check_facts(self) -> None:
-        where = self.path / s.LANRO_EPISODES_PATH
-        facts = _read_parquet(where)
-        if facts.num_rows != self.num_episodes or facts.column_names != list(s.EPISODE_COLUMNS):
-            raise DatasetError(
-                f"{where} does not describe the {self.num_episodes} episodes of info.json: "
-                "the dataset is damaged"
-            )
-        self.episodes = {
-            name: facts.column(name).to_numpy(zero_copy_only=False) for name in s.EPISODE_COLUMNS
-        }
-        lengths = self.episodes["length"]
-        consistent = (
-            np.array_equal(self.episodes["episode_index"], np.arange(self.num_episodes))
-            and lengths.dtype.kind == "i"
-            and bool((lengths > 0).all())
-            and int(lengths.sum()) == self.num_frames
-            and set(self.episodes["method"].tolist()) <= set(s.METHODS)
-            and set(self.episodes["mode"].tolist()) <= {self.content["mode"]}
-        )
-        if not consistent:
-            raise DatasetError(
-                f"{where}: episode indices, lengths, modes or methods do not agree with info.json: "
-                "the dataset is damaged"
-            )
-        self._facts_table = facts
-
-    def _check_lerobot_episodes(self) -> None:
-        files = sorted((self.path / "meta" / "episodes").glob("*/*.parquet"))
-        where = self.path / "meta" / "episodes"
-        if not files:
-            raise DatasetError(
-                f"{where} holds no parquet files: LeRobot cannot load the dataset, re-create it"
-            )
-        tables = [
-            _read_parquet(file, ["episode_index", "length", "dataset_from_index", "tasks"]) for file in files
-        ]
-        table = pa.concat_tables(tables)
-        self._episode_tasks = [tasks[0] if tasks else None for tasks in table.column("tasks").to_pylist()]
-        bounds = self.episode_bounds
-        if (
-            table.column("episode_index").to_pylist() != list(range(self.num_episodes))
-            or table.column("length").to_pylist() != self.episodes["length"].tolist()
-            or table.column("dataset_from_index").to_pylist() != bounds[:-1].tolist()
-        ):
-            raise DatasetError(
-                f"{where} does not agree with the episodes of the data: the dataset is damaged"
-            )
 
     # --- identity -----------------------------------------------------------------------------------
 
@@ -325,7 +187,7 @@ class LanroDataset:
                 if verify and name not in self._verified:
                     pending = hasher.submit(integrity.check_file, self.path, name, files[name])
                 try:
-                    tables.append(_read_parquet(file))
+                    tables.append(read_parquet(file))
                 finally:
                     if pending is not None:
                         pending.result()  # a DatasetError here wins over what was decoded

@@ -19,7 +19,7 @@ from lanro.datasets import schema as s
 from lanro.datasets.columns import record_columns
 from lanro.datasets.episode import EpisodeRecord
 from lanro.datasets.errors import DatasetError
-from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest
+from lanro.datasets.fingerprint import dataset_fingerprint, episode_digest, facts_bytes
 from lanro.datasets.stats import RunningStats
 from lanro.ownership import check_replaceable
 
@@ -35,18 +35,6 @@ def _facts_type(name: str) -> pa.DataType:
 def facts_table(rows: dict[str, list]) -> pa.Table:
     """The per-episode facts table (meta/lanro_episodes.parquet) from column lists."""
     return pa.table({name: pa.array(rows[name], _facts_type(name)) for name in s.EPISODE_COLUMNS})
-
-
-def facts_bytes(table: pa.Table) -> bytes:
-    """Canonical bytes of the facts table, for the fingerprint."""
-    parts = []
-    for name in s.EPISODE_COLUMNS:
-        values = table.column(name).to_pylist()
-        if name in s.EPISODE_TEXT_COLUMNS:
-            parts.append("\0".join(values).encode())
-        else:
-            parts.append(np.asarray(values, dtype=np.int64).tobytes())
-    return b"".join(parts)
 
 
 def tasks_table(tasks: list[str]) -> pa.Table:

@@ -58,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--threads",
         type=positive_int,
-        help="torch threads (default 1: a second one is up to 1.5x faster on an idle machine and 6x "
-        "slower beside other work; docs/benchmarks.md)",
+        help="torch threads (default 1: a second thread slows the learner down badly when the other core "
+        "is busy; docs/benchmarks.md)",
     )
     add_device_argument(parser, "the learner and HIPSS (rollouts run on the CPU)")
     parser.add_argument("--tensorboard", action="store_true", help="also write TensorBoard event files")

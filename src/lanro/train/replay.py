@@ -259,9 +259,11 @@ class EpisodeReplay:
         gamma: float = 0.98,
         clone_achieving: bool = False,
     ) -> Batch:
-        """A batch of copies: uniform transitions, plus relabelled ones drawn from ``rows``
-        (:meth:`relabel_rows`): ``hindsight.ratio`` of the batch at most, and no more than there are
-        rows, so no relabelled transition is drawn more than once per batch on average.
+        """A batch of copies: uniform transitions, plus relabelled ones drawn with replacement from
+        ``rows`` (:meth:`relabel_rows`), as many as :meth:`HindsightSampling.slots` says: with the
+        ``fixed`` share (the default, the authors' trainer) always ``hindsight.ratio`` of the batch, so
+        a few relabelled transitions are drawn many times each; with ``capped`` never more slots than
+        there are rows.
 
         ``n_step`` > 1 gives m-step returns (m = ``n_step``, fewer at the episode's end or a true
         termination): ``reward`` sums the m rewards discounted by ``gamma``, ``next_state`` is the state m
