@@ -24,16 +24,27 @@ repository.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
-from grid_cells import METHODS, MODES, final_evaluation, kept_finished, resolved_online_config, run_cell
+from grid_cells import (
+    METHODS,
+    MODES,
+    final_evaluation,
+    kept_finished,
+    resolved_offline_config,
+    resolved_online_config,
+    run_cell,
+    same_settings,
+)
 from grid_offline import (
     STUDY_BC_ON,
     STUDY_BC_WEIGHT,
     STUDY_K,
     STUDY_STRATEGY,
     WRONG_OBJECT_PROB,
+    offline_cell,
     offline_grid,
 )
 from grid_tables import (
@@ -48,10 +59,10 @@ from grid_tables import (
 )
 from lanro.agent.lcsac import BC_ON
 from lanro.commands import given_options
+from lanro.env.core import EPISODE_STEPS
 from lanro.train.config import OFFLINE_BC_WEIGHT
 from results_files import RESULTS, keep, kept
 
-STEPS_PER_EPISODE = 50
 DEFAULT_BUDGET = 20_000
 # --preset small: every mode, one seed, in under 30 minutes on 2 cores (docs/results.md)
 SMALL = {"budget": 5_000, "cycles": 25, "episodes": [500], "offline_steps": 1_500, "eval_episodes": 20}
@@ -78,7 +89,7 @@ QUARTER = {
 def online_epochs(args: argparse.Namespace, mode: str) -> int:
     """Epochs of an online cell in ``mode``: its budget (``--budget``, or a quarter of the paper's with
     ``--preset quarter``) in whole epochs."""
-    per_epoch = args.cycles * args.workers * args.episodes_per_worker * STEPS_PER_EPISODE
+    per_epoch = args.cycles * args.workers * args.episodes_per_worker * EPISODE_STEPS
     budget = QUARTER_BUDGETS[mode] if args.preset == "quarter" and args.budget is None else args.budget
     return max(1, round((budget or DEFAULT_BUDGET) / per_epoch))
 
@@ -285,6 +296,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--report", action="store_true", help="only print the tables and write the figures from --results"
     )
     parser.add_argument(
+        "--check-kept",
+        action="store_true",
+        help="only check that every cell kept under --results (default: every results folder) is still "
+        "the config its grid command resolves to under today's defaults, so a rerun reuses it; lists "
+        "the cells that are not and exits 1",
+    )
+    parser.add_argument(
         "--against",
         type=Path,
         help="with --report: also compare the cells with those of another results folder (a variant of "
@@ -300,6 +318,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--relabel-ratio 0.25 --relabel-reward held",
     )
     args = parser.parse_args(argv)
+    args.check_root = args.results or RESULTS  # --check-kept: every results folder unless one is named
     if args.results is None:
         args.results = RESULTS / ("quarter" if args.preset == "quarter" else "paper")
     if args.preset:  # options given explicitly still win, even when given their default value
@@ -311,9 +330,53 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def stale_kept_cells(results: Path) -> list[Path]:
+    """The kept cells under ``results`` whose ``config.json`` is no longer what their grid command
+    resolves to under today's defaults: a rerun of the documented command would train them again
+    instead of reusing them (the quarter grid's online cells, and every offline cell)."""
+    stale = []
+    online = parse_args(["--preset", "quarter", "--skip-offline"])
+    for config_file in sorted(results.glob("quarter/online/*/config.json")):
+        mode, method, seed = config_file.parent.name.split("-")
+        whole = resolved_online_config(online_cell(online, mode, method, int(seed)))
+        if not same_settings(config_file.parent, {"online_config": whole}):
+            stale.append(config_file.parent)
+    for config_file in sorted(results.glob("**/offline/*/config.json")):
+        kept_config = json.loads(config_file.read_text(encoding="utf-8"))
+        study = [
+            "--offline-steps",
+            str(kept_config["steps"]),
+            "--eval-episodes",
+            str(kept_config["eval_episodes"]),
+        ]
+        study += ["--bc-weight", str(kept_config["sac"]["bc_weight"])]
+        study += ["--bc-normalise"] if kept_config["sac"]["bc_normalise"] else []
+        study += ["--bc-on", kept_config["bc_on"]] if kept_config.get("bc_on", "all") != "all" else []
+        relabelled = kept_config["relabel_ratio"] is not None
+        study += ["--relabel-ratio", str(kept_config["relabel_ratio"])] if relabelled else []
+        cell = offline_cell(
+            parse_args(study), Path(kept_config["datasets"][0]), kept_config["seed"], relabelled
+        )
+        whole = resolved_offline_config(cell, kept_config["mode"])
+        if not same_settings(config_file.parent, {"offline_config": whole}):
+            stale.append(config_file.parent)
+    return stale
+
+
+def check_kept(results: Path) -> int:
+    """``--check-kept``: print the stale kept cells; 1 if there are any."""
+    stale = stale_kept_cells(results)
+    for cell in stale:
+        print(f"stale: {cell} (its grid command now resolves to another config)")
+    print(f"{len(stale)} stale kept cells under {results}")
+    return 1 if stale else 0
+
+
 def main() -> None:
     """Run the grid and print the tables."""
     args = parse_args()
+    if args.check_kept:
+        raise SystemExit(check_kept(args.check_root))
     if args.report:
         for kind, title in (
             ("online", "online (the paper's setting)"),

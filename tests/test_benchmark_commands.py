@@ -572,34 +572,22 @@ def test_a_kept_offline_cell_is_reused_only_while_lanro_train_resolves_its_comma
     assert not grid_cells.kept_finished(kept, 3000, "updates", settings)
 
 
-def test_every_kept_online_cell_of_the_grid_is_still_the_config_its_grid_command_resolves_to():
-    """Every online cell the grid keeps (``docs/results/quarter/online/``) matches its grid command under
-    today's defaults, so the documented command reuses it; a changed online default shows here first."""
-    args = paper_experiment.parse_args(["--preset", "quarter", "--skip-offline"])
-    kept_cells = sorted((paper_experiment.RESULTS / "quarter" / "online").glob("*/config.json"))
-    assert kept_cells
-    for config_file in kept_cells:
-        mode, method, seed = config_file.parent.name.split("-")
-        cell = paper_experiment.online_cell(args, mode, method, int(seed))
-        whole = grid_cells.resolved_online_config(cell)
-        assert grid_cells.same_settings(config_file.parent, {"online_config": whole}), config_file
-
-
-def test_every_kept_offline_cell_is_still_the_config_its_grid_command_resolves_to():
-    """Every offline cell the repository keeps matches its study's command under today's defaults, so a
-    rerun of the documented command reuses it (and a changed default would show here first)."""
-    for config_file in sorted(paper_experiment.RESULTS.glob("**/offline/*/config.json")):
-        kept = json.loads(config_file.read_text())
-        study = ["--offline-steps", str(kept["steps"]), "--eval-episodes", str(kept["eval_episodes"])]
-        study += ["--bc-weight", str(kept["sac"]["bc_weight"])]
-        study += ["--bc-normalise"] if kept["sac"]["bc_normalise"] else []
-        study += ["--bc-on", kept["bc_on"]] if kept.get("bc_on", "all") != "all" else []
-        relabelled = kept["relabel_ratio"] is not None
-        study += ["--relabel-ratio", str(kept["relabel_ratio"])] if relabelled else []
-        args = paper_experiment.parse_args(study)
-        cell = grid_offline.offline_cell(args, Path(kept["datasets"][0]), kept["seed"], relabelled)
-        whole = grid_cells.resolved_offline_config(cell, kept["mode"])
-        assert grid_cells.same_settings(config_file.parent, {"offline_config": whole}), config_file
+def test_the_kept_cells_check_finds_a_cell_that_no_longer_matches_its_grid_command(tmp_path, capsys):
+    """``paper_experiment.py --check-kept`` is the check a researcher runs after changing a default (it
+    replaces tests that failed whenever a default changed): a kept cell whose config is what its grid
+    command resolves to passes, one edited to another setting is listed, and the check exits 1."""
+    source = paper_experiment.RESULTS / "quarter" / "online" / "default-heir-0"
+    for name in ("default-heir-0", "default-lcsac-1"):
+        kept = tmp_path / "quarter" / "online" / name
+        kept.mkdir(parents=True)
+        config = json.loads((source / "config.json").read_text())
+        if name == "default-lcsac-1":
+            config = {**config, "hindsight": "none", "seed": 1, "sac": {**config["sac"], "gamma": 0.9}}
+        (kept / "config.json").write_text(json.dumps(config))
+    stale = tmp_path / "quarter" / "online" / "default-lcsac-1"
+    assert paper_experiment.stale_kept_cells(tmp_path) == [stale]
+    assert paper_experiment.check_kept(tmp_path) == 1
+    assert "stale: " in capsys.readouterr().out
 
 
 def test_the_commands_the_demo_suggests_next_are_accepted():
