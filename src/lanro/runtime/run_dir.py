@@ -196,6 +196,21 @@ class RunDirectory:
         self._write_sealed(self.best, write, {**record, "eval_success": success})
         return True
 
+    def save_evaluated(
+        self,
+        success: float,
+        write_policy: Callable[[Path], None],
+        when: dict,
+        progress: dict,
+        write_state: Callable[[Path], None] | None = None,
+    ) -> None:
+        """What both trainers do after an evaluation: keep the policy as ``best`` when ``success`` is the
+        run's best so far (``when`` recording the point of training), then write the checkpoint
+        (``write_state``, by default the policy alone, with ``progress``), in that order: a run
+        resumed from the previous checkpoint meets this evaluation again and finds it kept."""
+        self.keep_if_best(success, write_policy, when)
+        self.write_checkpoint(write_state or write_policy, progress)
+
     def best_record(self, fix: str | None = None) -> dict | None:
         """The kept best policy's record (``eval_success`` and when), once its files are verified;
         ``None`` before the first evaluation (a RunError ending with ``fix`` when it is damaged; by

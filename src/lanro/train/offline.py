@@ -90,9 +90,11 @@ def train_offline(
                     "env_kwargs": environment.env_kwargs,
                 }
                 write = lambda directory, meta=meta: save_agent(agent, directory / "agent", meta)  # noqa: E731
-                run.keep_if_best(result.success_rate, write, {"updates": update, "env_steps": 0})
-                run.write_checkpoint(
-                    write, {"updates": update, "env_steps": 0, "sampler": rng.bit_generator.state}
+                run.save_evaluated(
+                    result.success_rate,
+                    write,
+                    {"updates": update, "env_steps": 0},
+                    {"updates": update, "env_steps": 0, "sampler": rng.bit_generator.state},
                 )
                 last = row
             if on_update is not None:

@@ -141,12 +141,8 @@ def _save_policy(directory: Path, state: OnlineState, config: OnlineConfig, lang
 def _save(
     run: RunDirectory, state: OnlineState, config: OnlineConfig, language: Language, success: float
 ) -> None:
-    """Keep the policy when its evaluation ``success`` is the run's best so far, then checkpoint."""
-    run.keep_if_best(
-        success,
-        lambda directory: _save_policy(directory, state, config, language),
-        {"epoch": state.epoch, "env_steps": state.env_steps, "updates": state.agent.updates},
-    )
+    """Keep the policy when its evaluation ``success`` is the run's best so far, then checkpoint the
+    whole state (policy, replay, HIPSS companion)."""
 
     def write(directory: Path) -> None:
         _save_policy(directory, state, config, language)
@@ -163,8 +159,10 @@ def _save(
                 },
             )
 
-    run.write_checkpoint(
-        write,
+    run.save_evaluated(
+        success,
+        lambda directory: _save_policy(directory, state, config, language),
+        {"epoch": state.epoch, "env_steps": state.env_steps, "updates": state.agent.updates},
         {
             "epoch": state.epoch,
             "next_episode": state.next_episode,
@@ -173,6 +171,7 @@ def _save(
             "updates": state.agent.updates,
             "sampler": state.rng.bit_generator.state,
         },
+        write_state=write,
     )
 
 
