@@ -76,6 +76,7 @@ def test_the_demo_shows_relabelling_beat_the_raw_data(tmp_path, capsys, hf_offli
     assert (out / "evals" / "verdict.png").is_file()
 
 
+@pytest.mark.slow  # a second pipeline run of 12 s beside the quick demo; the default suite near its budget
 def test_a_hipss_model_below_its_gate_is_left_out_and_the_verdict_says_the_rest(tmp_path, capsys, hf_offline):
     from dataclasses import replace
 

@@ -55,6 +55,7 @@ def test_a_killed_actor_is_restarted_and_its_shard_redone(
     assert summary.episodes == 60
 
 
+@pytest.mark.slow  # 11 s of Ray start and shutdown; the default suite is near its budget
 def test_a_private_instance_is_shut_down_cleanly(tmp_path, find_processes):
     before = set(find_processes("ray::ShardCollector"))
     out = tmp_path / "ds"

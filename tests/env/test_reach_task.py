@@ -20,7 +20,14 @@ def run_episode(env, policy, seed):
             return steps
 
 
-@pytest.mark.parametrize("mode", MODES)
+# Default and ColorShape in the default suite (the simplest and the richest vocabulary); Color and Shape,
+# the same check on the other two vocabularies, with the slow tests (the default suite near its budget)
+SLOW_MODES = ("color", "shape")
+
+
+@pytest.mark.parametrize(
+    "mode", [pytest.param(m, marks=pytest.mark.slow) if m in SLOW_MODES else m for m in MODES]
+)
 def test_expert_succeeds_at_the_final_step_in_90_percent_of_50_episodes(make_env, mode):
     env = make_env(mode=mode)
     policy = ExpertPolicy(env.layout, env.language)

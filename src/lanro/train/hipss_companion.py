@@ -51,13 +51,13 @@ class HipssCompanion:
     def successes(self, replay: EpisodeReplay) -> tuple[Sequences, np.ndarray]:
         """Sequences of the live episodes that succeeded, and their episode ids."""
         positions, ends, targets, ids = [], [], [], []
-        for position, (start, length) in enumerate(zip(replay.starts, replay.lengths, strict=True)):
-            hits = np.flatnonzero(replay.success[start : start + length])
+        for position, episode in enumerate(replay.episodes):
+            hits = np.flatnonzero(replay.success[episode.start : episode.start + episode.length])
             if len(hits):
                 positions.append(position)
                 ends.append(hits[0])
-                targets.append(replay.instruction[start])
-                ids.append(replay.episode_ids[position])
+                targets.append(replay.instruction[episode.start])
+                ids.append(episode.episode_id)
         if not positions:
             return Sequences(
                 np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, INSTRUCTION_LENGTH), np.int64)
@@ -94,24 +94,25 @@ class HipssCompanion:
         episode missed that goal): ``own_goal`` counts them, per call."""
         if not self.active or self.model is None:
             return 0
-        candidates = range(replay.num_episodes) if positions is None else positions
-        chosen = [p for p in candidates if replay.contact_step[p] != NO_STEP]
+        episodes = replay.episodes
+        candidates = range(len(episodes)) if positions is None else positions
+        chosen = [p for p in candidates if episodes[p].contact_step != NO_STEP]
         if not chosen:
             return 0
         sequences = Sequences(
             np.array(chosen),
-            np.array([replay.contact_step[p] for p in chosen]),
+            np.array([episodes[p].contact_step for p in chosen]),
             np.zeros((len(chosen), INSTRUCTION_LENGTH), np.int64),
         )
         tokens = predict(self.model, self._batcher(replay), sequences, self.language)
-        goals = np.stack([replay.instruction[replay.starts[p]] for p in chosen])
+        goals = np.stack([replay.instruction[episodes[p].start] for p in chosen])
         own = names_own_goal(self.language, tokens, goals)
         replay.set_predictions(chosen, [None if o else words for o, words in zip(own, tokens, strict=True)])
         self.own_goal = int(own.sum())
         self.contact_share = (len(chosen) - self.own_goal) / len(chosen)
-        said = [i for i, p in enumerate(chosen) if replay.expert_step[p] == replay.contact_step[p]]
+        said = [i for i, p in enumerate(chosen) if episodes[p].expert_step == episodes[p].contact_step]
         self.expert_meaning = None
         if said:
-            expert = np.stack([replay.expert_tokens[chosen[i]] for i in said])
+            expert = np.stack([episodes[chosen[i]].expert_tokens for i in said])
             self.expert_meaning = instruction_metrics(tokens[said], expert, self.language)["meaning"]
         return len(chosen) - self.own_goal

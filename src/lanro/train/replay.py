@@ -75,8 +75,25 @@ class RelabelRows:
         return len(self.positions)
 
 
+@dataclass
+class ReplayEpisode:
+    """What the replay knows of one live episode besides its frames: where its frames lie, its
+    hindsight facts (the expert's signal step and words, the first wrong contact and its object), the
+    HIPSS prediction attached to it later, and its id (the seed of its relabelled steps)."""
+
+    start: int
+    length: int
+    expert_step: int
+    expert_tokens: np.ndarray
+    contact_step: int
+    contact_object: int
+    episode_id: int
+    predicted_tokens: np.ndarray | None = None
+
+
 class EpisodeReplay:
-    """FIFO replay of whole episodes, sampled uniformly by transition."""
+    """FIFO replay of whole episodes, sampled uniformly by transition: the frames in preallocated
+    arrays, one :class:`ReplayEpisode` per live episode in insertion order."""
 
     def __init__(
         self,
@@ -96,15 +113,7 @@ class EpisodeReplay:
         self.instruction = np.zeros((capacity, instruction_length), dtype=np.int64)
         self.success = np.zeros(capacity, dtype=bool)
         self.achieved = np.zeros(capacity, dtype=np.uint8)  # per frame: the goals that hold (bit mask)
-        # Per live episode, in insertion order.
-        self.starts: list[int] = []
-        self.lengths: list[int] = []
-        self.expert_step: list[int] = []
-        self.expert_tokens: list[np.ndarray] = []
-        self.contact_step: list[int] = []
-        self.contact_object: list[int] = []
-        self.predicted_tokens: list[np.ndarray | None] = []
-        self.episode_ids: list[int] = []
+        self.episodes: list[ReplayEpisode] = []  # the live episodes, in insertion order
         self._cursor = 0
         self._next_id = 0
         self.transitions_added = 0
@@ -114,12 +123,53 @@ class EpisodeReplay:
         self._achieving = np.zeros(0, dtype=bool)
 
     def __len__(self) -> int:
-        return int(sum(self.lengths))
+        return int(sum(episode.length for episode in self.episodes))
 
     @property
     def num_episodes(self) -> int:
         """Episodes currently held."""
-        return len(self.starts)
+        return len(self.episodes)
+
+    # each fact of the live episodes as a list, in insertion order (read-only views of ``episodes``)
+    @property
+    def starts(self) -> list[int]:
+        """Where each live episode's frames start."""
+        return [episode.start for episode in self.episodes]
+
+    @property
+    def lengths(self) -> list[int]:
+        """Each live episode's transitions."""
+        return [episode.length for episode in self.episodes]
+
+    @property
+    def expert_step(self) -> list[int]:
+        """Each live episode's expert signal step (``NO_STEP`` without one)."""
+        return [episode.expert_step for episode in self.episodes]
+
+    @property
+    def expert_tokens(self) -> list[np.ndarray]:
+        """Each live episode's expert hindsight words (zeros without a signal)."""
+        return [episode.expert_tokens for episode in self.episodes]
+
+    @property
+    def contact_step(self) -> list[int]:
+        """Each live episode's first wrong-object contact step (``NO_STEP`` without one)."""
+        return [episode.contact_step for episode in self.episodes]
+
+    @property
+    def contact_object(self) -> list[int]:
+        """The object each live episode first touched wrongly (``NO_OBJECT`` unknown)."""
+        return [episode.contact_object for episode in self.episodes]
+
+    @property
+    def predicted_tokens(self) -> list[np.ndarray | None]:
+        """Each live episode's HIPSS prediction, if any."""
+        return [episode.predicted_tokens for episode in self.episodes]
+
+    @property
+    def episode_ids(self) -> list[int]:
+        """Each live episode's id."""
+        return [episode.episode_id for episode in self.episodes]
 
     def add(self, record: EpisodeRecord) -> int:
         """Store an episode (evicting the oldest as needed); returns its id."""
@@ -139,26 +189,30 @@ class EpisodeReplay:
         self.success[start:stop] = record.success
         self.achieved[start:stop] = 0 if record.achieved_objects is None else record.achieved_objects
         step = record.hindsight_step
-        self.starts.append(start)
-        self.lengths.append(n)
-        self.expert_step.append(step)
-        self.expert_tokens.append(
+        words = (
             record.hindsight_tokens[step].copy()
             if step != NO_STEP
             else np.zeros(INSTRUCTION_LENGTH, np.int64)
         )
-        self.contact_step.append(record.wrong_contact_step)
-        self.contact_object.append(record.wrong_contact_object)
-        self.predicted_tokens.append(None)
-        self.episode_ids.append(self._next_id)
+        self.episodes.append(
+            ReplayEpisode(
+                start=start,
+                length=n,
+                expert_step=step,
+                expert_tokens=words,
+                contact_step=record.wrong_contact_step,
+                contact_object=record.wrong_contact_object,
+                episode_id=self._next_id,
+            )
+        )
         self._next_id += 1
         self._cursor = stop
         self.transitions_added += n
-        return self.episode_ids[-1]
+        return self.episodes[-1].episode_id
 
     def _contents_key(self) -> tuple[int, int]:
         """Changes whenever an episode is added or evicted: what the per-episode caches are keyed on."""
-        return (self._next_id, len(self.starts))
+        return (self._next_id, len(self.episodes))
 
     def _episode_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Episode starts, lengths and cumulative lengths as arrays, rebuilt only after the buffer changed
@@ -182,30 +236,14 @@ class EpisodeReplay:
         return self._achieving
 
     def _evict(self, start: int, stop: int) -> None:
-        keep = [
-            i
-            for i, (s, n) in enumerate(zip(self.starts, self.lengths, strict=True))
-            if s + n <= start or s >= stop
-        ]
-        if len(keep) == len(self.starts):
-            return
-        for name in (
-            "starts",
-            "lengths",
-            "expert_step",
-            "expert_tokens",
-            "contact_step",
-            "contact_object",
-            "predicted_tokens",
-            "episode_ids",
-        ):
-            values = getattr(self, name)
-            setattr(self, name, [values[i] for i in keep])
+        """Drop the episodes whose frames overlap ``[start, stop)``, about to be overwritten."""
+        self.episodes = [e for e in self.episodes if e.start + e.length <= start or e.start >= stop]
 
     def set_predictions(self, positions: list[int], tokens: Sequence[np.ndarray | None]) -> None:
         """Attach HIPSS predictions to the live episodes at ``positions`` (``None`` clears one)."""
         for position, words in zip(positions, tokens, strict=True):
-            self.predicted_tokens[position] = None if words is None else np.asarray(words, dtype=np.int64)
+            predicted = None if words is None else np.asarray(words, dtype=np.int64)
+            self.episodes[position].predicted_tokens = predicted
 
     def hindsight_sources(
         self, use_expert: bool, use_predictions: bool
@@ -213,15 +251,15 @@ class EpisodeReplay:
         """(positions, steps, tokens) of the live episodes that have a hindsight instruction; the expert's
         words take precedence over a prediction for the same episode."""
         positions, steps, tokens = [], [], []
-        for i in range(len(self.starts)):
-            if use_expert and self.expert_step[i] != NO_STEP:
+        for i, episode in enumerate(self.episodes):
+            if use_expert and episode.expert_step != NO_STEP:
                 positions.append(i)
-                steps.append(self.expert_step[i])
-                tokens.append(self.expert_tokens[i])
-            elif use_predictions and self.predicted_tokens[i] is not None:
+                steps.append(episode.expert_step)
+                tokens.append(episode.expert_tokens)
+            elif use_predictions and episode.predicted_tokens is not None:
                 positions.append(i)
-                steps.append(self.contact_step[i])
-                tokens.append(self.predicted_tokens[i])
+                steps.append(episode.contact_step)
+                tokens.append(episode.predicted_tokens)
         if not positions:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, INSTRUCTION_LENGTH), np.int64)
         return np.array(positions), np.array(steps, dtype=np.int64), np.stack(tokens)
@@ -234,10 +272,11 @@ class EpisodeReplay:
         positions, signal_steps, tokens = sources
         rows: list[tuple[int, int, int, int, int]] = []
         for source, (position, signal) in enumerate(zip(positions, signal_steps, strict=True)):
-            rng = episode_rng(seed, self.episode_ids[position], STEPS_STREAM)
-            chosen = select_steps(relabel.strategy, int(signal), self.lengths[position], relabel.k, rng)
+            episode = self.episodes[position]
+            rng = episode_rng(seed, episode.episode_id, STEPS_STREAM)
+            chosen = select_steps(relabel.strategy, int(signal), episode.length, relabel.k, rng)
             # the expert's step and the first wrong contact are the same step, so both name its object
-            named = self.contact_object[position] if signal == self.contact_step[position] else NO_OBJECT
+            named = episode.contact_object if signal == episode.contact_step else NO_OBJECT
             rows.extend((int(position), int(step), int(signal), named, source) for step in chosen)
         table = np.array(rows, dtype=np.int64).reshape(-1, 5)
         return RelabelRows(
@@ -272,7 +311,7 @@ class EpisodeReplay:
         ``clone_achieving`` marks the transitions behaviour cloning imitates (``Batch.cloned``): those of
         episodes that achieve their instruction at some step, and every relabelled copy (its
         instruction is what its episode achieved)."""
-        if not self.starts:
+        if not self.episodes:
             raise ValueError("the replay buffer is empty")
         relabelled = 0
         if hindsight is not None and rows is not None and len(rows):
@@ -398,12 +437,31 @@ def load_replay(directory: Path) -> EpisodeReplay:
         getattr(replay, name)[: len(values)] = values
     replay._cursor, replay._next_id = index["cursor"], index["next_id"]
     replay.transitions_added = index["transitions_added"]
-    replay.starts, replay.lengths = index["starts"], index["lengths"]
-    replay.expert_step, replay.contact_step = index["expert_step"], index["contact_step"]
-    replay.contact_object = index.get("contact_object", [NO_OBJECT] * len(replay.contact_step))
-    replay.expert_tokens = [np.array(t, dtype=np.int64) for t in index["expert_tokens"]]
-    replay.predicted_tokens = [
-        None if t is None else np.array(t, dtype=np.int64) for t in index["predicted_tokens"]
+    objects = index.get("contact_object", [NO_OBJECT] * len(index["starts"]))  # absent before it existed
+    columns = zip(
+        index["starts"],
+        index["lengths"],
+        index["expert_step"],
+        index["expert_tokens"],
+        index["contact_step"],
+        objects,
+        index["predicted_tokens"],
+        index["episode_ids"],
+        strict=True,
+    )
+    replay.episodes = [
+        ReplayEpisode(
+            start=start,
+            length=length,
+            expert_step=expert_step,
+            expert_tokens=np.array(expert_words, dtype=np.int64),
+            contact_step=contact_step,
+            contact_object=contact_object,
+            episode_id=episode_id,
+            predicted_tokens=None if predicted is None else np.array(predicted, dtype=np.int64),
+        )
+        for start, length, expert_step, expert_words, contact_step, contact_object, predicted, episode_id in (
+            columns
+        )
     ]
-    replay.episode_ids = index["episode_ids"]
     return replay
