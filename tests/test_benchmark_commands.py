@@ -1,4 +1,4 @@
-"""The training commands the experiment scripts under ``benchmarks/`` build are ones ``lanro-train``
+"""The training commands the experiment scripts under ``experiments/`` build are ones ``lanro-train``
 accepts: every option parses and applies, so a grid cell never fails on its command line hours in."""
 
 import json
@@ -14,7 +14,7 @@ from lanro.hipss.checkpoint import load_checkpoint
 from lanro.train.arguments import build_parser, check_options
 from lanro.train.run_settings import new_config
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import grid_cells
 import grid_offline
 import grid_tables

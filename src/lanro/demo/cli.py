@@ -15,7 +15,7 @@ NEXT_STEPS = """
 next:
   the same comparison, three seeds and two dataset sizes, about an hour here (--modes color shape
   colorshape adds the harder modes; docs/results.md#the-offline-study):
-    .venv/bin/python benchmarks/paper_experiment.py --preset quarter --skip-online --modes default \\
+    .venv/bin/python experiments/paper_experiment.py --preset quarter --skip-online --modes default \\
         --episodes 500 1000 --wrong-object-prob 0.9 --hipss-model-share 0.5 --strategy final --k 50 \\
         --bc-on achieving --bc-weight 100 --seeds 0 1 2 --offline-final-episodes 200 --out study
   online, from scratch, as in the paper (docs/results.md, about 30 min per Default run here):

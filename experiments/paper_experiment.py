@@ -1,10 +1,10 @@
 """The paper's experiment as one command: modes x methods x seeds, online, then the same comparison
 offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPSS datasets).
 
-    .venv/bin/python benchmarks/paper_experiment.py --budget 20000 --seeds 0 1 --out paper-runs
-    .venv/bin/python benchmarks/paper_experiment.py --modes default colorshape --methods lcsac hipss
-    .venv/bin/python benchmarks/paper_experiment.py --preset small --out paper-runs-small
-    .venv/bin/python benchmarks/paper_experiment.py --preset quarter --modes default --seeds 0 1 2
+    .venv/bin/python experiments/paper_experiment.py --budget 20000 --seeds 0 1 --out paper-runs
+    .venv/bin/python experiments/paper_experiment.py --modes default colorshape --methods lcsac hipss
+    .venv/bin/python experiments/paper_experiment.py --preset small --out paper-runs-small
+    .venv/bin/python experiments/paper_experiment.py --preset quarter --modes default --seeds 0 1 2
 
 ``--budget`` is the number of true env steps per online cell (rounded to whole epochs of ``--cycles``
 cycles x workers x ``--episodes-per-worker`` episodes x 50 steps); ``--preset quarter`` gives each mode
@@ -15,7 +15,7 @@ command can be rerun after a stop. At the end it prints the markdown tables and 
 ``<out>/online.png`` and ``<out>/offline.png``. Every finished cell's ``config.json`` and
 ``metrics.jsonl`` are also kept in ``docs/results/paper/`` (``--results`` elsewhere), and
 
-    .venv/bin/python benchmarks/paper_experiment.py --report  # or --preset quarter --report
+    .venv/bin/python experiments/paper_experiment.py --report  # or --preset quarter --report
 
 prints the tables and writes the figures from those files alone, so they regenerate from the
 repository.

@@ -1,9 +1,9 @@
 """Online ablations: one setting changed at a time against the trainer's defaults, from scratch, so
 each choice of the sample-efficient configuration is a measured fact (docs/results.md, ablations).
 
-    .venv/bin/python benchmarks/online_ablations.py --mode default --hindsight heir \\
+    .venv/bin/python experiments/online_ablations.py --mode default --hindsight heir \\
         --variants base alpha-0.2 --epochs 10 --seeds 0
-    .venv/bin/python benchmarks/online_ablations.py --report
+    .venv/bin/python experiments/online_ablations.py --report
 
 Runs go to ``--out`` (scratch, resumable: a finished run is skipped, an interrupted one resumed); the
 small files of each (``config.json``, ``metrics.jsonl``) are copied after every run into
@@ -53,7 +53,7 @@ PAPER_LOOP_4X_FIXED = [
     "--relabel-share",
     "fixed",
 ]
-# the grid's first cells (benchmarks/paper_experiment.py --preset quarter, docs/results/quarter-entropy-3/):
+# the grid's first cells (experiments/paper_experiment.py --preset quarter, docs/results/quarter-entropy-3/):
 # 25 cycles, 40,000 env steps per epoch
 QUARTER = ["--cycles", "25", *PAPER_LOOP_4X_FIXED]
 # the offline study's learner: each hindsight episode's approach relabelled, then also the achieving

@@ -1,6 +1,6 @@
 """What an online run has learned, from its last checkpoint (docs/results.md, ablations):
 
-    .venv/bin/python benchmarks/diagnose_run.py RUN [--states 30]
+    .venv/bin/python experiments/diagnose_run.py RUN [--states 30]
 
 - the training episodes, in blocks of 200: the share that touched the named object at some step and
   the share with a wrong-object contact (from the saved replay buffer); then the same in blocks of
