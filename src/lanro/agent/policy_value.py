@@ -4,9 +4,9 @@ with every critic frozen.
 The actor's path through the critics must give the action its gradient and the critics none (their
 own loss trains them in the same backward pass), and must leave the critics' state parts, which the
 data path reuses, as they are. Plain autograd through each critic's own layers, with their parameters
-frozen for the call and the state parts detached, does exactly that. A hand-written pass that
-backpropagated each row through its minimising critic only was measured slower than this in an
-interleaved A/B (``benchmarks/kernels_ab.py``, docs/benchmarks.md) and was removed.
+frozen for the call and the state parts detached, does exactly that, and in an interleaved A/B
+(``benchmarks/kernels_ab.py``, docs/benchmarks.md) it was faster than a hand-written pass that sends
+each row back through its minimising critic only.
 """
 
 from __future__ import annotations
