@@ -58,7 +58,7 @@ def run_cell(out: Path, args: list[str], target: int, key: str, settings: dict) 
 
 
 def kept_finished(kept_to: Path, target: int, key: str, settings: dict) -> bool:
-    """Whether the repository already keeps this cell finished (``docs/results``), trained with these
+    """Whether the repository already keeps this cell finished (``results``), trained with these
     ``settings`` (config.json fields, ``sac.bc_weight`` for a nested one; ``dataset``: the name of its
     one dataset; ``dataset_fingerprint``: its content, compared where the run recorded it, runs from
     before the record matched by name alone; ``online_config`` / ``offline_config``: the whole config a

@@ -7,12 +7,12 @@ each choice of the sample-efficient configuration is a measured fact (docs/resul
 
 Runs go to ``--out`` (scratch, resumable: a finished run is skipped, an interrupted one resumed); the
 small files of each (``config.json``, ``metrics.jsonl``) are copied after every run into
-``docs/results/ablations/<mode>-<hindsight>-<variant>-s<seed>/``, so the report regenerates from the
+``results/ablations/<mode>-<hindsight>-<variant>-s<seed>/``, so the report regenerates from the
 repository. ``--report`` prints the success at fixed env-step budgets for every copied run, and for
 every variant of the grid's loop (``quarter-*``) its final policy against the grid cell of the same
-mode, method and seed in the grid's first configuration (``docs/results/quarter-entropy-3/online/``,
+mode, method and seed in the grid's first configuration (``results/quarter-entropy-3/online/``,
 target entropy -3), the difference paired by seed; a variant of the grid as it runs now (``grid-*``,
-target entropy 0) is paired with ``docs/results/quarter/online/`` instead.
+target entropy 0) is paired with ``results/quarter/online/`` instead.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ PAPER_LOOP_4X_FIXED = [
     "--relabel-share",
     "fixed",
 ]
-# the grid's first cells (experiments/paper_experiment.py --preset quarter, docs/results/quarter-entropy-3/):
+# the grid's first cells (experiments/paper_experiment.py --preset quarter, results/quarter-entropy-3/):
 # 25 cycles, 40,000 env steps per epoch
 QUARTER = ["--cycles", "25", *PAPER_LOOP_4X_FIXED]
 # the offline study's learner: each hindsight episode's approach relabelled, then also the achieving

@@ -9,11 +9,11 @@ offline (collect once, relabel with HEIR and HIPSS, train on raw vs HEIR vs HIPS
 ``--budget`` is the number of true env steps per online cell (rounded to whole epochs of ``--cycles``
 cycles x workers x ``--episodes-per-worker`` episodes x 50 steps); ``--preset quarter`` gives each mode
 a quarter of the paper's budget in the loop the ablations found (docs/results.md), and keeps its cells
-in ``docs/results/quarter/``; the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
+in ``results/quarter/``; the paper used 1.6 M (Default), 2.4 M (Color, Shape) and
 4.0 M (ColorShape) with 16 workers. Finished cells are skipped and interrupted ones resumed, so the
 command can be rerun after a stop. At the end it prints the markdown tables and writes
 ``<out>/online.png`` and ``<out>/offline.png``. Every finished cell's ``config.json`` and
-``metrics.jsonl`` are also kept in ``docs/results/paper/`` (``--results`` elsewhere), and
+``metrics.jsonl`` are also kept in ``results/paper/`` (``--results`` elsewhere), and
 
     .venv/bin/python experiments/paper_experiment.py --report  # or --preset quarter --report
 
@@ -289,8 +289,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--results",
         type=Path,
-        help="where the small files of finished cells are kept (default docs/results/paper, with "
-        "--preset quarter docs/results/quarter)",
+        help="where the small files of finished cells are kept (default results/paper, with "
+        "--preset quarter results/quarter)",
     )
     parser.add_argument(
         "--report", action="store_true", help="only print the tables and write the figures from --results"
