@@ -45,6 +45,7 @@ def test_ray_gives_the_fingerprint_of_a_local_collection(ray_local, local_refere
     assert ray_local.is_initialized()  # an instance the caller started is left running
 
 
+@pytest.mark.slow  # a Ray actor killed and restarted: 7-12 s; the default suite is near its budget
 def test_a_killed_actor_is_restarted_and_its_shard_redone(
     ray_local, local_reference, tmp_path, kill_when_busy
 ):

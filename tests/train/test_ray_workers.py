@@ -32,6 +32,7 @@ def test_online_training_with_ray_actors_equals_local_workers(ray_local, local_r
     assert json.loads((out / "config.json").read_text())["backend"] == "ray"
 
 
+@pytest.mark.slow  # a Ray actor killed and restarted: 7-12 s; the default suite is near its budget
 def test_a_killed_rollout_actor_is_restarted(ray_local, local_run, tmp_path, kill_when_busy):
     out = tmp_path / "ray"
     with kill_when_busy("ray::EpisodeActor.run") as killed:
