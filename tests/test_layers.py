@@ -19,6 +19,7 @@ FOUNDATION = (
     "version",
     "atomic",
     "ownership",
+    "settings",
     "locking",
     "file_hashes",
     "commands",

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 
 from lanro.locking import Busy
 from lanro.ownership import ReplaceRefused
+from lanro.settings import SettingError
 from lanro.stopping import Terminated, forget_unhandled_interrupt, stop_on_signals
 
 EXIT_ERROR, EXIT_USAGE, EXIT_GATE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 3, 130, 143
@@ -250,6 +251,8 @@ def run_command(
         return fail(prog, str(error), EXIT_ERROR)
     except OSError as error:
         return fail(prog, describe_os_error(error), EXIT_ERROR)
+    except SettingError as error:  # a configuration's setting: named as the option it came from
+        return fail(prog, error.as_option(), EXIT_USAGE)
     except ValueError as error:  # a bad value that could only be checked after parsing
         return fail(prog, str(error), EXIT_USAGE)
 

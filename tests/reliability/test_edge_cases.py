@@ -373,3 +373,19 @@ def test_a_read_only_folder_is_named_not_the_lock_file(work, tmp_path, capsys):
 def test_an_address_without_a_port_gets_the_forms_that_work(work, capsys):
     argv = ["--episodes", "1", "--backend", "ray", "--address", "localhost", "--out", work / "o"]
     refused(capsys, collect, argv, 2, "give auto (the cluster this machine joined)")
+
+
+def test_a_configurations_error_is_named_as_the_option_it_came_from(capsys):
+    """Configurations speak of their settings (``replay_size``); the command names its option."""
+    from lanro.commands import run_command
+    from lanro.settings import SettingError
+    from lanro.train.config import OnlineConfig
+
+    def body() -> int:
+        OnlineConfig(replay_size=0)
+        return 0
+
+    assert run_command("lanro-train", body) == 2
+    assert capsys.readouterr().err.strip() == "lanro-train: error: --replay-size: 0: must be at least 1"
+    with pytest.raises(SettingError, match=r"^replay_size: 0: must be at least 1$"):
+        OnlineConfig(replay_size=0)

@@ -378,7 +378,7 @@ def test_the_target_entropy_sets_where_the_temperature_steers():
     # the untrained policy's entropy lies between the two targets: one temperature falls, one rises
     assert -SIZES.action < shown[0]["entropy"] < 3.0
     assert default.alpha < 0.2 < higher.alpha
-    with pytest.raises(ValueError, match="target entropy"):
+    with pytest.raises(ValueError, match="target_entropy: it steers the auto-tuned temperature"):
         SacConfig(alpha=0.1, target_entropy=0.0)
 
 

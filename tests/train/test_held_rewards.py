@@ -109,5 +109,5 @@ def test_episodes_without_recorded_objects_keep_the_papers_rule(env):
 
 
 def test_an_unknown_reward_rule_is_refused():
-    with pytest.raises(ValueError, match="--relabel-reward 'always'"):
+    with pytest.raises(ValueError, match="relabel_reward: 'always'"):
         RelabelConfig(reward_rule="always")

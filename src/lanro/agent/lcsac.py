@@ -27,6 +27,7 @@ from lanro.agent.normaliser import ObservationNormaliser
 from lanro.agent.policy_value import policy_value
 from lanro.agent.squashed_gaussian import squashed_sample
 from lanro.env.language import INSTRUCTION_LENGTH
+from lanro.settings import SettingError
 
 
 @dataclass(frozen=True)
@@ -62,18 +63,21 @@ class SacConfig:
 
     def __post_init__(self) -> None:
         if self.critics < 1:
-            raise ValueError(f"critics must be at least 1, got {self.critics}")
+            raise SettingError("critics", f"{self.critics}: must be at least 1")
         if self.target_critics is None:
             object.__setattr__(self, "target_critics", min(2, self.critics))
         if self.target_critics < 1:
-            raise ValueError(f"target_critics must be at least 1, got {self.target_critics}")
+            raise SettingError("target_critics", f"{self.target_critics}: must be at least 1")
         if self.target_critics > self.critics:
-            raise ValueError(
-                f"target_critics {self.target_critics} is more than the {self.critics} critics: the target "
-                "takes its minimum over some of the critics, so use at most as many"
+            raise SettingError(
+                "target_critics",
+                f"{self.target_critics} is more than the {self.critics} critics: the target takes its "
+                "minimum over some of the critics, so use at most as many",
             )
         if self.alpha is not None and self.target_entropy is not None:
-            raise ValueError("a target entropy steers the auto-tuned temperature: drop it or --alpha")
+            raise SettingError(
+                "target_entropy", "it steers the auto-tuned temperature: drop it or the fixed alpha"
+            )
 
     @property
     def ensemble(self) -> bool:
@@ -129,7 +133,7 @@ BC_ON = ("all", "achieving")  # the transitions behaviour cloning imitates (see 
 def check_bc_on(bc_on: str) -> None:
     """Raise ValueError unless ``bc_on`` names which transitions behaviour cloning imitates."""
     if bc_on not in BC_ON:
-        raise ValueError(f"--bc-on {bc_on!r}: choose one of {', '.join(BC_ON)}")
+        raise SettingError("bc_on", f"{bc_on!r}: choose one of {', '.join(BC_ON)}")
 
 
 def cloning_loss(

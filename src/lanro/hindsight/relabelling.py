@@ -36,6 +36,8 @@ from enum import StrEnum
 
 import numpy as np
 
+from lanro.settings import SettingError
+
 REWARD_ACHIEVED = 0.0
 REWARD_OTHER = -0.9
 REWARD_RULES = ("signal", "held")
@@ -85,9 +87,9 @@ class RelabelConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
         if self.k < 1:
-            raise ValueError(f"--k must be at least 1, got {self.k}")
+            raise SettingError("k", f"{self.k}: must be at least 1")
         if self.reward_rule not in REWARD_RULES:
-            raise ValueError(f"--relabel-reward {self.reward_rule!r}: choose {' or '.join(REWARD_RULES)}")
+            raise SettingError("relabel_reward", f"{self.reward_rule!r}: choose {' or '.join(REWARD_RULES)}")
 
     def as_dict(self) -> dict:
         """JSON-ready parameters."""

@@ -25,6 +25,7 @@ from lanro.hindsight.relabelling import PAPER_K, PAPER_STRATEGY, RelabelConfig, 
 from lanro.hipss.metrics import MEANING_GATE
 from lanro.runtime.cluster import check_backend
 from lanro.runtime.run_dir import INPUT_FINGERPRINTS
+from lanro.settings import SettingError
 from lanro.train.replay import HindsightSampling
 
 # the online loops, by preset name (None: the default)
@@ -96,7 +97,7 @@ class OnlineConfig:
 
     def __post_init__(self) -> None:
         if self.hindsight not in HINDSIGHT_MODES:
-            raise ValueError(f"--hindsight {self.hindsight!r}: choose one of {', '.join(HINDSIGHT_MODES)}")
+            raise SettingError("hindsight", f"{self.hindsight!r}: choose one of {', '.join(HINDSIGHT_MODES)}")
         Mode.parse(self.mode)
         Strategy.parse(self.strategy)
         for name in (
@@ -109,14 +110,14 @@ class OnlineConfig:
             "n_step",
         ):
             if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
+                raise SettingError(name, f"{getattr(self, name)}: must be at least 1")
         self.sampling()  # refuses an unknown share or reward rule
         check_bc_on(self.bc_on)
         if self.workers < 0:
-            raise ValueError("--workers must be 0 (roll out in the learner) or more")
+            raise SettingError("workers", f"{self.workers}: must be 0 (roll out in the learner) or more")
         check_backend(self.backend)
         if self.backend == "ray" and self.workers < 1:
-            raise ValueError("--backend ray needs --workers 1 or more (the Ray actors)")
+            raise SettingError("workers", "the ray backend needs 1 or more (the Ray actors)")
 
     def sampling(self) -> HindsightSampling:
         """How relabelled transitions enter this run's batches."""

@@ -26,6 +26,7 @@ from lanro.hindsight.relabelling import (
     relabel_outcome,
     select_steps,
 )
+from lanro.settings import SettingError
 
 SHARES = ("capped", "fixed")
 NO_OBJECT = -1
@@ -47,7 +48,7 @@ class HindsightSampling:
 
     def __post_init__(self) -> None:
         if self.share not in SHARES:
-            raise ValueError(f"--relabel-share {self.share!r}: choose {' or '.join(SHARES)}")
+            raise SettingError("relabel_share", f"{self.share!r}: choose {' or '.join(SHARES)}")
 
     def slots(self, batch_size: int, rows: int) -> int:
         """How many of a batch's ``batch_size`` slots are relabelled when ``rows`` transitions can be."""
