@@ -76,7 +76,7 @@ def replace_file(path: Path, data: bytes) -> None:
     leaves nothing of it. ``path`` must be absent or a regular file."""
     if path.is_symlink() or (path.exists() and not path.is_file()):
         raise ReplaceRefused(f"{path} is not a regular file: only files are replaced; choose another path")
-    tmp = path.parent / f".{path.name}.{WRITING}-{uuid.uuid4().hex[:8]}"
+    tmp = temporary_sibling(path)
     try:
         write_file(tmp, data)
         os.replace(tmp, path)

@@ -13,6 +13,7 @@ import argparse
 import copy
 import errno
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -198,8 +199,6 @@ OS_FIXES = {
 
 def _file_on_the_way(path: str) -> bool:
     """Whether ``path`` or one of its parents is an existing file (where a directory was to be made)."""
-    import os.path
-
     while path and path != os.path.dirname(path):
         if os.path.lexists(path) and not os.path.isdir(path):
             return True

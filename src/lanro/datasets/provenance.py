@@ -141,19 +141,6 @@ def check_disjoint(datasets: Sequence[HasProvenance], doing: str) -> None:
                 )
 
 
-def check_not_relabelled(dataset: HasProvenance, option: str) -> None:
-    """Raise DatasetError when ``dataset`` already holds relabelled episodes: relabelling it again
-    would add its episodes a second time (with the relabelled copies of the relabelled ones)."""
-    shapes = getattr(dataset, "shapes", None)
-    if dataset.content.get("source", {}).get("kind") == "relabel" or getattr(shapes, "relabel", False):
-        origins = ", ".join(entry["name"] for entry in dataset.content.get("parents") or []) or "another"
-        raise DatasetError(
-            f"{option} {dataset.path} already holds relabelled episodes (derived from {origins}): "
-            "relabelling it again would add its episodes a second time; relabel the original dataset "
-            "instead"
-        )
-
-
 def dataset_metadata(
     environment: Environment,
     source: dict,

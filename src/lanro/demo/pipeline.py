@@ -83,8 +83,8 @@ def step(title: str, code: int) -> None:
 
 def fresh_directory(out: Path, overwrite: bool) -> None:
     """Create ``out`` for the demo; with ``overwrite``, replace an earlier demo's output there, but never
-    a folder the demo did not make or one that holds files it did not write."""
-    check_own_place(out, into=True)
+    a folder the demo did not make or one that holds files it did not write (the caller checked that
+    ``out`` lies inside no dataset or run)."""
     if out.exists() or out.is_symlink():
         if not overwrite and not (out.is_dir() and not any(out.iterdir())):
             raise UserError(f"{out} already exists: choose another --out or pass --overwrite")

@@ -23,7 +23,6 @@ from lanro.commands import (
 )
 from lanro.datasets.errors import DatasetError
 from lanro.datasets.paths import data_root, dataset_output, resolve
-from lanro.datasets.provenance import check_not_relabelled
 from lanro.datasets.reader import LanroDataset
 from lanro.datasets.writer import check_new_dataset
 from lanro.devices import add_device_argument
@@ -260,7 +259,12 @@ def _main(args: argparse.Namespace, given: set[str]) -> int:
     out = dataset_output(args.out, data_root(args.root))
     args.out = str(out)
     source = LanroDataset(resolve(args.source, data_root(args.root)))
-    check_not_relabelled(source, "--in")
+    if source.shapes.relabel:  # its relabelled copies would be copied again, its episodes twice
+        origins = ", ".join(entry["name"] for entry in source.parents) or "another dataset"
+        raise DatasetError(
+            f"--in {source.path} already holds relabelled episodes (derived from {origins}): relabelling "
+            "it again would add its episodes a second time; relabel the original dataset instead"
+        )
     if config.reward_rule == "held" and not source.shapes.objects:
         raise UserError(
             f"the held reward rule (the default) needs the objects each step achieved, which {source.path} "

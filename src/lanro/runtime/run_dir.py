@@ -127,9 +127,9 @@ class RunDirectory:
                     "matches the configuration the run was trained with): restore it, or start the run "
                     "over with --overwrite"
                 )
-        elif len(self.metrics()) > 1:  # the first checkpoint follows the first evaluation row
+        elif (logged := len(self.metrics())) > 1:  # the first checkpoint follows the first evaluation
             raise RunError(
-                f"{self.latest} is missing though {len(self.metrics())} evaluations of the run were "
+                f"{self.latest} is missing though {logged} evaluations of the run were "
                 "logged: its checkpoint was deleted or moved; put it back, or start the run over with "
                 "--overwrite"
             )
