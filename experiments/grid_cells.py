@@ -15,6 +15,7 @@ from lanro.train.arguments import build_parser, check_options
 from lanro.train.cli import main as train
 from lanro.train.config import OfflineConfig, OnlineConfig
 from lanro.train.run_settings import new_config, offline_config
+from results_files import portable_report
 
 METHODS = {"lcsac": "none", "heir": "heir", "hipss": "hipss"}  # the grid's methods: lanro-train --hindsight
 MODES = ("default", "color", "shape", "colorshape")
@@ -141,5 +142,6 @@ def final_evaluation(run: Path, kept_to: Path, episodes: int, which: str = "fina
         command = ["--policy", str(run / POLICIES[which]), "--episodes", str(episodes)]
         if evaluate([*command, "--out", str(out), "--overwrite"]) != 0:
             raise SystemExit(f"evaluating {run / POLICIES[which]} failed")
-        target.write_text((out / "summary.json").read_text())
+        report = portable_report(json.loads((out / "summary.json").read_text()), run)
+        target.write_text(json.dumps(report, indent=2) + "\n")
     return json.loads(target.read_text())

@@ -600,3 +600,29 @@ def test_the_commands_the_demo_suggests_next_are_accepted():
     assert args.episodes == [500, 1000] and args.seeds == [0, 1, 2] and args.skip_online
     training = next(line for line in lines if "lanro-train" in line).split("lanro-train")[1]
     assert accepted(training.split()).hindsight == "heir"
+
+
+def test_kept_files_record_paths_relative_to_their_run(tmp_path):
+    """What the harness keeps names the run's inputs and checkpoint relative to the run, never by this
+    machine's absolute paths; and no committed file under results/ holds one."""
+    import re
+
+    import results_files
+
+    run = tmp_path / "scratch" / "offline" / "default-1000-heir-0"
+    run.mkdir(parents=True)
+    dataset = tmp_path / "scratch" / "data" / "default-1000-heir"
+    (run / "config.json").write_text(json.dumps({"trainer": "offline", "datasets": [str(dataset)]}))
+    (run / "metrics.jsonl").write_text('{"updates": 1}\n')
+    kept = results_files.keep(run, tmp_path / "kept")
+    assert json.loads((kept / "config.json").read_text())["datasets"] == ["../../data/default-1000-heir"]
+    assert (kept / "metrics.jsonl").read_text() == '{"updates": 1}\n'
+    report = {"checkpoint": str(run / "checkpoints" / "latest" / "agent"), "videos": []}
+    assert results_files.portable_report(report, run)["checkpoint"] == "checkpoints/latest/agent"
+    absolute = re.compile(r'"/(?:work|tmp|root|home|usr|opt|var|mnt)/')
+    committed = [
+        path
+        for path in results_files.RESULTS.rglob("*")
+        if path.suffix in (".json", ".jsonl") and absolute.search(path.read_text(encoding="utf-8"))
+    ]
+    assert committed == [], committed[:5]
